@@ -1,0 +1,189 @@
+"""One frozen :class:`AuditConfig` with every default of monitor spec v1.
+
+Defaults come from the paper where it gives them, else from the calibration on its
+Table I (``reference/table1.md``). A config loads from and prints to TOML (flat keys);
+every value is validated and an error names the key and the allowed range.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import asdict, dataclass, fields, replace
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+from erl_audit.errors import ConfigError
+
+SPEC_VERSION = "1"
+
+
+@dataclass(frozen=True)
+class AuditConfig:
+    # --- monitor (DESIGN §3) ---
+    dt_s: float = 0.1
+    sigma_r_m: float = 15.0
+    kappa: float = 0.6
+    gamma: float = 1.0
+    w_env: float = 1.0
+    alpha: float = 0.1
+    #: per-sensor availability window; 0 = auto: max(0.5 s, 1.5 x median sample period)
+    max_age_gnss_s: float = 0.0
+    max_age_lidar_s: float = 0.0
+    #: lead/perception availability window, seconds
+    max_age_lead_s: float = 0.5
+    # --- semantic indicator (DESIGN §4) ---
+    t_s_s: float = 5.0
+    stale_after_s: float = 2.0
+    stale_span_s: float = 8.0
+    #: signal group to audit when the log has no stop bar naming one (-1 = infer)
+    signal_group: int = -1
+    # --- interaction indicator ---
+    g_min_m: float = 5.0
+    lead_brake_mps2: float = -0.5
+    # --- gate ---
+    tau_safe: float = 0.45
+    gate_policy: str = "latch"
+    tau_restore: float = 0.6
+    t_restore_s: float = 3.0
+    approach_m: float = 300.0
+    # --- admissibility (Theorem 1) ---
+    a_fallback_mps2: float = -2.5
+    t_r_s: float = 2.0
+    eta_min_speed_mps: float = 0.5
+    # --- findings ---
+    revocation_tolerance_s: float = 0.5
+    rest_speed_mps: float = 0.1
+    # --- 2-D belief ---
+    align_distance_m: float = 30.0
+    # --- energy (DESIGN §6) ---
+    mass_kg: float = 1800.0
+    c_r: float = 0.010
+    c_da_m2: float = 0.66
+    rho_air_kgpm3: float = 1.2
+    g_mps2: float = 9.81
+    eta_drive: float = 0.90
+    eta_regen: float = 0.70
+
+    def __post_init__(self) -> None:
+        _check(self)
+
+    @property
+    def a_dec_mps2(self) -> float:
+        """Deceleration capacity of the fallback, |a_fallback|."""
+        return abs(self.a_fallback_mps2)
+
+    @property
+    def blackout_can_revoke(self) -> bool:
+        """Whether a total loss of external sensing alone can pull τ below τ_safe."""
+        return self.kappa > math.log(1.0 / self.tau_safe)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def to_toml(self) -> str:
+        return tomli_w.dumps({"spec_version": SPEC_VERSION, "audit": self.to_dict()})
+
+    def with_values(self, **values: Any) -> AuditConfig:
+        """A copy with some values changed (validated like any other)."""
+        unknown = set(values) - {f.name for f in fields(self)}
+        if unknown:
+            raise ConfigError(sorted(unknown)[0], "is not a configuration key")
+        return replace(self, **{k: _typed(k, v) for k, v in values.items()})
+
+    @classmethod
+    def from_mapping(cls, data: dict[str, Any]) -> AuditConfig:
+        body = data.get("audit", data)
+        if not isinstance(body, dict):
+            raise ConfigError("audit", "must be a table of keys")
+        body = {k: v for k, v in body.items() if k != "spec_version"}
+        return cls().with_values(**body)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> AuditConfig:
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except OSError as err:
+            raise ConfigError(str(path), f"cannot be read ({err.strerror})") from None
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as err:
+            raise ConfigError(str(path), f"is not valid TOML ({err})") from None
+        return cls.from_mapping(data)
+
+
+_FIELD_TYPES: dict[str, type] = {
+    f.name: (int if f.type in ("int", int) else str if f.type in ("str", str) else float)
+    for f in fields(AuditConfig)
+}
+
+
+def _typed(key: str, value: Any) -> Any:
+    want = _FIELD_TYPES[key]
+    if want is float and isinstance(value, int | float) and not isinstance(value, bool):
+        return float(value)
+    if want is int and isinstance(value, int) and not isinstance(value, bool):
+        return value
+    if want is str and isinstance(value, str):
+        return value
+    raise ConfigError(key, f"must be a {want.__name__}, got {value!r}")
+
+
+# (key, low, high, low_open, high_open)
+_RANGES: tuple[tuple[str, float, float, bool, bool], ...] = (
+    ("dt_s", 0.0, 10.0, True, False),
+    ("sigma_r_m", 0.0, math.inf, True, True),
+    ("kappa", 0.0, math.inf, False, True),
+    ("gamma", 0.0, math.inf, False, True),
+    ("w_env", 0.0, math.inf, False, True),
+    ("alpha", 0.0, 1.0, True, False),
+    ("max_age_gnss_s", 0.0, math.inf, False, True),
+    ("max_age_lidar_s", 0.0, math.inf, False, True),
+    ("max_age_lead_s", 0.0, math.inf, True, True),
+    ("t_s_s", 0.0, math.inf, True, True),
+    ("stale_after_s", 0.0, math.inf, False, True),
+    ("stale_span_s", 0.0, math.inf, True, True),
+    ("g_min_m", 0.0, math.inf, False, True),
+    ("lead_brake_mps2", -math.inf, 0.0, True, False),
+    ("tau_safe", 0.0, 1.0, True, True),
+    ("tau_restore", 0.0, 1.0, True, False),
+    ("t_restore_s", 0.0, math.inf, False, True),
+    ("approach_m", 0.0, math.inf, True, True),
+    ("a_fallback_mps2", -math.inf, 0.0, True, True),
+    ("t_r_s", 0.0, math.inf, False, True),
+    ("eta_min_speed_mps", 0.0, math.inf, True, True),
+    ("revocation_tolerance_s", 0.0, math.inf, False, True),
+    ("rest_speed_mps", 0.0, math.inf, True, True),
+    ("align_distance_m", 0.0, math.inf, True, True),
+    ("mass_kg", 0.0, math.inf, True, True),
+    ("c_r", 0.0, 1.0, False, False),
+    ("c_da_m2", 0.0, math.inf, False, True),
+    ("rho_air_kgpm3", 0.0, math.inf, False, True),
+    ("g_mps2", 0.0, math.inf, True, True),
+    ("eta_drive", 0.0, 1.0, True, False),
+    ("eta_regen", 0.0, 1.0, False, False),
+)
+
+
+def _fmt(x: float) -> str:
+    return "∞" if x == math.inf else "-∞" if x == -math.inf else f"{x:g}"
+
+
+def _check(cfg: AuditConfig) -> None:
+    for key, lo, hi, lo_open, hi_open in _RANGES:
+        v = getattr(cfg, key)
+        if not isinstance(v, int | float) or isinstance(v, bool) or math.isnan(v):
+            raise ConfigError(key, f"must be a number, got {v!r}")
+        ok_lo = v > lo if lo_open else v >= lo
+        ok_hi = v < hi if hi_open else v <= hi
+        if not (ok_lo and ok_hi):
+            rng = f"{'(' if lo_open else '['}{_fmt(lo)}, {_fmt(hi)}{')' if hi_open else ']'}"
+            raise ConfigError(key, f"must lie in {rng}, got {v!r}")
+    from erl_audit.gate import POLICIES  # the registry lives with the policies
+
+    if cfg.gate_policy not in POLICIES:
+        raise ConfigError("gate_policy", f"must be one of {sorted(POLICIES)}, got {cfg.gate_policy!r}")
+    if cfg.gate_policy == "hysteresis" and cfg.tau_restore <= cfg.tau_safe:
+        raise ConfigError("tau_restore", f"must exceed tau_safe ({cfg.tau_safe}) for hysteresis")

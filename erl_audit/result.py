@@ -1,0 +1,170 @@
+"""What an audit returns: the per-tick timeline, approaches with metrics, findings, verdict.
+
+These types are the contract between the core and everything that shows a result
+(``reports``: HTML and Rerun; the fleet runner; ``audit.json``). Reports read them and
+never recompute.
+
+Timeline columns (one row per tick, see :data:`TIMELINE_COLUMNS`), all arrays of equal
+length; times are int64 ns; NaN where a value does not exist at that tick.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from erl_audit.config import AuditConfig
+from erl_audit.model import DriveLog, StopBar, Table
+
+Severity = Literal["info", "minor", "major", "critical"]
+SEVERITIES: tuple[Severity, ...] = ("info", "minor", "major", "critical")
+SEVERITY_RANK: dict[str, int] = {s: i for i, s in enumerate(SEVERITIES)}
+
+FINDING_KINDS: tuple[str, ...] = (
+    "revocation_required",
+    "confirmed_revocation",
+    "missed_revocation",
+    "late_revocation",
+    "spurious_revocation",
+    "inadmissible_authority",
+    "point_of_no_return",
+    "bound_violation",
+    "data_quality",
+    "configuration",
+)
+
+Verdict = Literal["PASS", "REVIEW", "FAIL"]
+
+#: authority codes in the timeline's ``authority`` / ``authority_recorded`` columns
+AUTH_FALLBACK, AUTH_ECO, AUTH_MANUAL, AUTH_UNKNOWN = 0, 1, 2, -1
+#: constraint codes in the timeline's ``constraint`` column
+CONSTRAINT_NONE, CONSTRAINT_STOP_BAR, CONSTRAINT_LEAD = 0, 1, 2
+
+TIMELINE_COLUMNS: dict[str, str] = {
+    "t_ns": "tick time, absolute int64 ns",
+    "approach": "index of the approach the tick belongs to",
+    "s_hat_m": "belief ŝ along-track (1-D logs)",
+    "x_hat_m": "belief x, local ENU (2-D logs)",
+    "y_hat_m": "belief y, local ENU (2-D logs)",
+    "u_mps": "speed u from odometry (or the belief's derivative)",
+    "delta_gnss_m": "GNSS innovation of the latest available fix (NaN: unavailable)",
+    "delta_lidar_m": "LiDAR innovation of the latest available pose (NaN: unavailable)",
+    "r_pos_m": "positional residual (κ·σ_r in a blackout)",
+    "s_timing": "semantic: timing mismatch indicator",
+    "s_stale": "semantic: staleness indicator",
+    "s_contra": "semantic: phase contradiction indicator",
+    "s_sem": "semantic indicator s = max of the three",
+    "rho_lead": "interaction: lead-vehicle indicator",
+    "rho_priority": "interaction: priority request indicator",
+    "rho": "interaction indicator ρ = max of the two",
+    "r_env_m": "environment residual (s + ρ)·w_env·σ_r",
+    "r_m": "total residual r = r_pos + r_env",
+    "r_bar_m": "EMA-smoothed residual r̄",
+    "r_bar_pos_m": "share of r̄ from r_pos (the EMA is linear: the three shares add to r̄)",
+    "r_bar_sem_m": "share of r̄ from the semantic indicator",
+    "r_bar_int_m": "share of r̄ from the interaction indicator",
+    "tau": "trust τ = exp(−r̄/σ_r)",
+    "bound_m": "trust-implied position bound σ_r·ln(1/τ)",
+    "d_obs_m": "nearest active constraint D_obs (NaN: none)",
+    "constraint": "kind of that constraint: 0 none, 1 stop bar, 2 braking lead",
+    "dist_to_go_m": "stop bar minus ŝ (NaN: no stop bar)",
+    "margin_m": "D_obs − ŝ − d_stop(u) (NaN: no active constraint)",
+    "tau_adm": "Theorem 1 threshold exp(−margin/σ_r) (NaN: no active constraint)",
+    "admissible": "τ ≥ τ_adm, or no active constraint",
+    "authority": "recomputed authority: 1 eco, 0 fallback",
+    "authority_recorded": "recorded control: 1 eco, 0 fallback, 2 manual, −1 unknown",
+    "phase": "signal phase of the approach's signal group per the latest SPaT",
+    "s_true_m": "truth along-track (NaN: no truth)",
+    "error_m": "|truth − belief| (NaN: no truth)",
+}
+
+
+@dataclass(frozen=True)
+class Attribution:
+    """Which residual component drove τ down at a finding's onset, and which source in it."""
+
+    component: str  # positional | semantic | interaction
+    source: str  # gnss | lidar | blackout | timing_mismatch | staleness | phase_contradiction | lead | priority
+    shares: Mapping[str, float]  # component -> fraction of r̄ at the onset
+    values: Mapping[str, float]  # the numbers behind it (innovations, indicators)
+
+
+@dataclass(frozen=True)
+class Finding:
+    kind: str
+    severity: Severity
+    t_start_ns: int
+    t_end_ns: int  # half-open [t_start, t_end)
+    approach: int  # -1: the whole log
+    sentence: str
+    evidence: Mapping[str, float | int | str | bool | None] = field(default_factory=dict)
+    attribution: Attribution | None = None
+
+
+@dataclass(frozen=True)
+class DriveMetrics:
+    """The Table I columns and more, for the recorded drive or its ERL-gated counterfactual."""
+
+    clearance_m: float | None  # stop bar − rest position (positive: halted before it)
+    rest_s_m: float | None  # where the vehicle came to rest, or was at the end
+    rest_ns: int | None
+    stopped: bool
+    energy_traction_kj: float
+    energy_battery_kj: float
+    ran_red: bool
+    min_gap_m: float | None
+
+
+@dataclass(frozen=True)
+class ApproachResult:
+    index: int
+    stop_bar: StopBar | None
+    t_start_ns: int
+    t_end_ns: int
+    tick_start: int
+    tick_stop: int
+    #: Table I trigger: first recomputed revocation while ŝ is still before the bar
+    trigger_ns: int | None
+    #: first recomputed revocation anywhere in the approach (drives the counterfactual)
+    revocation_ns: int | None
+    recorded_revocation_ns: int | None
+    #: confirmed | missed | late | required (no control channel) | none
+    outcome: str
+    recorded: DriveMetrics
+    counterfactual: DriveMetrics | None
+    min_tau: float
+    time_below_tau_safe_s: float
+    availability: Mapping[str, float]
+    blackout_s: float
+    time_to_alert_s: float | None
+    position_source: str  # truth | lidar | gnss | belief
+
+
+@dataclass
+class AuditResult:
+    log: DriveLog
+    config: AuditConfig
+    timeline: Table
+    approaches: tuple[ApproachResult, ...]
+    findings: tuple[Finding, ...]
+    verdict: Verdict
+    manifest: dict[str, object]
+    #: which external sensors / indicators the log allowed to be computed
+    semantic_available: bool = True
+    notes: tuple[str, ...] = ()
+
+    @property
+    def start_ns(self) -> int:
+        return self.log.start_ns
+
+    def seconds(self, t_ns: int | np.ndarray) -> float | np.ndarray:
+        """Seconds since the log start (display only)."""
+        if isinstance(t_ns, np.ndarray):
+            return (t_ns - self.start_ns).astype(np.float64) / 1e9
+        return (int(t_ns) - self.start_ns) / 1e9
+
+    def worst(self) -> Severity:
+        return max((f.severity for f in self.findings), key=SEVERITY_RANK.__getitem__, default="info")
