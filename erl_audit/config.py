@@ -184,6 +184,8 @@ def _check(cfg: AuditConfig) -> None:
     from erl_audit.gate import POLICIES  # the registry lives with the policies
 
     if cfg.gate_policy not in POLICIES:
-        raise ConfigError("gate_policy", f"must be one of {sorted(POLICIES)}, got {cfg.gate_policy!r}")
+        raise ConfigError(
+            "gate_policy", f"must be one of {sorted(POLICIES)}, got {cfg.gate_policy!r}"
+        )
     if cfg.gate_policy == "hysteresis" and cfg.tau_restore <= cfg.tau_safe:
         raise ConfigError("tau_restore", f"must exceed tau_safe ({cfg.tau_safe}) for hysteresis")

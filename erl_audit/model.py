@@ -63,8 +63,13 @@ def _cols(*specs: tuple[str, ColumnKind, bool]) -> tuple[ColumnSpec, ...]:
     return tuple(ColumnSpec(n, k, r) for n, k, r in specs)
 
 
-_POS = (("s_m", "float", False), ("x_m", "float", False), ("y_m", "float", False))
-_GEO = (("lat_deg", "float", False), ("lon_deg", "float", False))
+_Spec = tuple[str, ColumnKind, bool]
+_POS: tuple[_Spec, ...] = (
+    ("s_m", "float", False),
+    ("x_m", "float", False),
+    ("y_m", "float", False),
+)
+_GEO: tuple[_Spec, ...] = (("lat_deg", "float", False), ("lon_deg", "float", False))
 
 CHANNELS: dict[str, ChannelSpec] = {
     spec.name: spec
@@ -110,7 +115,12 @@ CHANNELS: dict[str, ChannelSpec] = {
                 ("lead_accel_mps2", "float", False),
             ),
         ),
-        ChannelSpec("priority", _cols(("active", "bool", True),)),
+        ChannelSpec(
+            "priority",
+            _cols(
+                ("active", "bool", True),
+            ),
+        ),
         ChannelSpec("control", _cols(("mode", "str", True), ("accel_cmd_mps2", "float", False))),
         ChannelSpec("truth", _cols(*_POS, *_GEO, ("speed_mps", "float", False)), position=True),
     )
@@ -137,7 +147,7 @@ class Table:
 
     @property
     def t_ns(self) -> I64:
-        return self._cols["t_ns"]  # type: ignore[return-value]
+        return self._cols["t_ns"]  # type: ignore[return-value,unused-ignore]
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -154,7 +164,7 @@ class Table:
 
     def f(self, name: str) -> F64:
         """A float column (raises KeyError when absent)."""
-        return self._cols[name]  # type: ignore[return-value]
+        return self._cols[name]  # type: ignore[return-value,unused-ignore]
 
     def get(self, name: str) -> npt.NDArray[np.generic] | None:
         return self._cols.get(name)
@@ -259,7 +269,9 @@ class DriveLog:
             if len(table):
                 tables[name] = table
             else:
-                issues.append(QualityIssue(name, "empty", 0, f"channel {name!r} has no usable rows"))
+                issues.append(
+                    QualityIssue(name, "empty", 0, f"channel {name!r} has no usable rows")
+                )
         if "odometry" not in tables and "belief" not in tables:
             raise MissingChannelError(meta.log_id, "neither an odometry nor a belief channel")
         frames = {_frame_of(n, t) for n, t in tables.items() if CHANNELS[n].position}
@@ -360,7 +372,9 @@ def _validate(spec: ChannelSpec, cols: dict[str, np.ndarray], issues: list[Quali
     try:
         t = t_raw.astype(np.int64)
     except (ValueError, TypeError):
-        raise ChannelSchemaError(name, "has a t_ns column that is not integer nanoseconds") from None
+        raise ChannelSchemaError(
+            name, "has a t_ns column that is not integer nanoseconds"
+        ) from None
     out: dict[str, np.ndarray] = {"t_ns": t}
     for c in spec.columns:
         if c.name in cols:
@@ -374,7 +388,9 @@ def _validate(spec: ChannelSpec, cols: dict[str, np.ndarray], issues: list[Quali
     n_bad = int(len(t) - keep.sum())
     if n_bad:
         issues.append(
-            QualityIssue(name, "non_finite", n_bad, f"{n_bad} row(s) with non-finite values dropped")
+            QualityIssue(
+                name, "non_finite", n_bad, f"{n_bad} row(s) with non-finite values dropped"
+            )
         )
         out = {k: v[keep] for k, v in out.items()}
     for c in spec.columns:  # optional floats: inf is garbage, NaN means "not given"
@@ -384,7 +400,10 @@ def _validate(spec: ChannelSpec, cols: dict[str, np.ndarray], issues: list[Quali
             if inf.any():
                 issues.append(
                     QualityIssue(
-                        name, "non_finite", int(inf.sum()), f"{int(inf.sum())} infinite {c.name} set to NaN"
+                        name,
+                        "non_finite",
+                        int(inf.sum()),
+                        f"{int(inf.sum())} infinite {c.name} set to NaN",
                     )
                 )
                 out[c.name] = np.where(inf, np.nan, v)
@@ -394,7 +413,9 @@ def _validate(spec: ChannelSpec, cols: dict[str, np.ndarray], issues: list[Quali
         if unknown.any():
             issues.append(
                 QualityIssue(
-                    name, "unknown_value", int(unknown.sum()),
+                    name,
+                    "unknown_value",
+                    int(unknown.sum()),
                     f"{int(unknown.sum())} phase value(s) not in {allowed} read as 'unknown'",
                 )
             )
@@ -404,7 +425,9 @@ def _validate(spec: ChannelSpec, cols: dict[str, np.ndarray], issues: list[Quali
         if unknown.any():
             issues.append(
                 QualityIssue(
-                    name, "unknown_value", int(unknown.sum()),
+                    name,
+                    "unknown_value",
+                    int(unknown.sum()),
                     f"{int(unknown.sum())} control mode value(s) not in {MODES} read as 'manual'",
                 )
             )
@@ -415,7 +438,9 @@ def _validate(spec: ChannelSpec, cols: dict[str, np.ndarray], issues: list[Quali
         order = np.argsort(t, kind="stable")
         out = {k: v[order] for k, v in out.items()}
         issues.append(
-            QualityIssue(name, "unsorted", backwards, f"{backwards} backwards timestamp step(s); rows sorted")
+            QualityIssue(
+                name, "unsorted", backwards, f"{backwards} backwards timestamp step(s); rows sorted"
+            )
         )
     t = out["t_ns"]
     # SPaT carries one row per signal group per message: duplicates are per (t, group)
@@ -430,7 +455,9 @@ def _validate(spec: ChannelSpec, cols: dict[str, np.ndarray], issues: list[Quali
     n_dup = int(len(t) - dup_keep.sum())
     if n_dup:
         issues.append(
-            QualityIssue(name, "duplicate", n_dup, f"{n_dup} duplicate timestamp(s) dropped (first kept)")
+            QualityIssue(
+                name, "duplicate", n_dup, f"{n_dup} duplicate timestamp(s) dropped (first kept)"
+            )
         )
         out = {k: v[dup_keep] for k, v in out.items()}
     return Table(out)

@@ -167,4 +167,6 @@ class AuditResult:
         return (int(t_ns) - self.start_ns) / 1e9
 
     def worst(self) -> Severity:
-        return max((f.severity for f in self.findings), key=SEVERITY_RANK.__getitem__, default="info")
+        return max(
+            (f.severity for f in self.findings), key=SEVERITY_RANK.__getitem__, default="info"
+        )

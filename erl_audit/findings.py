@@ -1,0 +1,564 @@
+"""Findings (DESIGN §5): what the audit flags, with severity, interval, evidence,
+attribution and one plain-English sentence; and the verdict."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import numpy.typing as npt
+
+from erl_audit import monitor as m
+from erl_audit.config import AuditConfig
+from erl_audit.model import DriveLog
+from erl_audit.result import (
+    AUTH_ECO,
+    AUTH_FALLBACK,
+    AUTH_UNKNOWN,
+    CONSTRAINT_LEAD,
+    CONSTRAINT_NONE,
+    SEVERITY_RANK,
+    ApproachResult,
+    Attribution,
+    Finding,
+    Severity,
+    Verdict,
+)
+from erl_audit.timeline import Computed
+
+NS = m.NS
+BoolA = npt.NDArray[np.bool_]
+I64 = npt.NDArray[np.int64]
+
+#: how far back the attribution looks for what changed before an onset
+ATTRIBUTION_WINDOW_S = 3.0
+
+_COMPONENT_WORDS = {
+    "positional": "the positional residual",
+    "semantic": "the semantic residual",
+    "interaction": "the interaction residual",
+}
+_SOURCE_WORDS = {
+    "gnss": "the GNSS innovation",
+    "lidar": "the LiDAR innovation",
+    "blackout": "the loss of every external position sensor (blackout penalty)",
+    "timing_mismatch": "a signal-timing mismatch",
+    "staleness": "stale SPaT",
+    "phase_contradiction": "a perceived phase contradicting SPaT",
+    "lead": "a braking or slower lead vehicle",
+    "priority": "a priority / preemption request",
+}
+
+
+def intervals(
+    flag: BoolA, t: I64, dt_ns: int, merge_gap_ns: int = 0
+) -> list[tuple[int, int, int, int]]:
+    """Runs of set flags as (i_start, i_stop, t_start_ns, t_end_ns), half-open, with runs
+    closer than ``merge_gap_ns`` merged."""
+    if not flag.any():
+        return []
+    f = np.concatenate([[False], flag, [False]])
+    d = np.diff(f.astype(np.int8))
+    starts = np.nonzero(d == 1)[0]
+    stops = np.nonzero(d == -1)[0]
+    runs: list[list[int]] = []
+    for a, b in zip(starts.tolist(), stops.tolist(), strict=True):
+        if runs and int(t[a]) - (int(t[runs[-1][1] - 1]) + dt_ns) <= merge_gap_ns:
+            runs[-1][1] = b
+        else:
+            runs.append([a, b])
+    return [(a, b, int(t[a]), int(t[b - 1]) + dt_ns) for a, b in runs]
+
+
+def attribute(
+    tl: Mapping[str, npt.NDArray[np.generic]], i: int, config: AuditConfig
+) -> Attribution:
+    """Which component drove τ down at tick i: the one whose share of r̄ rose most over the
+    preceding window; its source is the sensor or indicator behind it."""
+    comps = {
+        "positional": np.asarray(tl["r_bar_pos_m"], dtype=np.float64),
+        "semantic": np.asarray(tl["r_bar_sem_m"], dtype=np.float64),
+        "interaction": np.asarray(tl["r_bar_int_m"], dtype=np.float64),
+    }
+    j = max(0, i - round(ATTRIBUTION_WINDOW_S / config.dt_s))
+    total = float(np.asarray(tl["r_bar_m"])[i]) or 1.0
+    shares = {k: float(v[i]) / total for k, v in comps.items()}
+    rise = {k: float(v[i] - v[j]) for k, v in comps.items()}
+    component = max(rise, key=lambda k: (rise[k], shares[k]))
+
+    def val(name: str) -> float:
+        return float(np.asarray(tl[name], dtype=np.float64)[i])
+
+    values = {
+        "tau": val("tau"),
+        "r_bar_m": val("r_bar_m"),
+        "delta_gnss_m": val("delta_gnss_m"),
+        "delta_lidar_m": val("delta_lidar_m"),
+        "r_pos_m": val("r_pos_m"),
+        "s_timing": val("s_timing"),
+        "s_stale": val("s_stale"),
+        "s_contra": val("s_contra"),
+        "rho_lead": val("rho_lead"),
+        "rho_priority": val("rho_priority"),
+    }
+    if component == "positional":
+        dg, dl = values["delta_gnss_m"], values["delta_lidar_m"]
+        if not np.isfinite(dg) and not np.isfinite(dl):
+            source = "blackout"
+        else:
+            source = "gnss" if np.nan_to_num(dg, nan=-1) >= np.nan_to_num(dl, nan=-1) else "lidar"
+    elif component == "semantic":
+        sub = {
+            "timing_mismatch": values["s_timing"],
+            "staleness": values["s_stale"],
+            "phase_contradiction": values["s_contra"],
+        }
+        source = max(sub, key=sub.__getitem__)
+    else:
+        source = "lead" if values["rho_lead"] >= values["rho_priority"] else "priority"
+    return Attribution(component, source, shares, values)
+
+
+def explain(att: Attribution) -> str:
+    v = att.values
+    src = _SOURCE_WORDS[att.source]
+    if att.source in ("gnss", "lidar"):
+        nums = ", ".join(
+            f"{k} {v[f'delta_{k}_m']:.1f} m"
+            for k in ("gnss", "lidar")
+            if np.isfinite(v[f"delta_{k}_m"])
+        )
+        detail = f"innovations {nums}"
+    elif att.source == "blackout":
+        detail = f"r_pos {v['r_pos_m']:.1f} m"
+    elif att.source == "timing_mismatch":
+        detail = f"timing mismatch {v['s_timing']:.2f}"
+    elif att.source == "staleness":
+        detail = f"staleness {v['s_stale']:.2f}"
+    elif att.source == "phase_contradiction":
+        detail = "contradiction 1"
+    elif att.source == "lead":
+        detail = f"lead indicator {v['rho_lead']:.2f}"
+    else:
+        detail = "priority request active"
+    share = att.shares[att.component]
+    return f"{_COMPONENT_WORDS[att.component]} ({src}: {detail}; {share:.0%} of r̄)"
+
+
+def _s(t_ns: int, start_ns: int) -> str:
+    return f"{(t_ns - start_ns) / NS:.1f} s"
+
+
+def _m(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:.1f} m"
+
+
+def _outcome_words(ap: ApproachResult) -> str:
+    cf = ap.counterfactual
+    rec = ap.recorded
+    parts = []
+    if cf is not None:
+        where = (
+            f"stopped {cf.clearance_m:.1f} m before the stop bar"
+            if cf.clearance_m is not None and cf.clearance_m >= 0
+            else f"stopped {-cf.clearance_m:.1f} m past the stop bar"
+            if cf.clearance_m is not None
+            else "stopped"
+        )
+        parts.append(
+            f"the ERL-gated vehicle would have {where} using {cf.energy_traction_kj:.1f} kJ "
+            f"(recorded: clearance {_m(rec.clearance_m)}, {rec.energy_traction_kj:.1f} kJ)"
+        )
+    return "; ".join(parts)
+
+
+def _broke(ap: ApproachResult, config: AuditConfig) -> list[str]:
+    rec = ap.recorded
+    out = []
+    if rec.ran_red:
+        out.append("crossed the stop bar on red")
+    if rec.min_gap_m is not None and rec.min_gap_m < config.g_min_m:
+        out.append(f"closed to {rec.min_gap_m:.1f} m behind the lead (g_min {config.g_min_m:g} m)")
+    return out
+
+
+def _revocation_findings(
+    log: DriveLog, c: Computed, ap: ApproachResult, config: AuditConfig
+) -> list[Finding]:
+    tl = c.timeline
+    start = log.start_ns
+    out: list[Finding] = []
+    if ap.revocation_ns is None:
+        return out
+    i = int(np.searchsorted(tl.t_ns, ap.revocation_ns))
+    att = attribute(dict(tl.items()), i, config)
+    why = explain(att)
+    tau = att.values["tau"]
+    before_bar = ap.trigger_ns is not None
+    active = int(tl["constraint"][i]) != CONSTRAINT_NONE
+    broke = _broke(ap, config)
+    cf_words = _outcome_words(ap)
+    where = "before the stop bar" if before_bar else "after the stop bar" if ap.stop_bar else ""
+    head = (
+        f"Trust fell to {tau:.2f} (< τ_safe {config.tau_safe:g}) at {_s(ap.revocation_ns, start)} "
+        f"{where}, driven by {why}".replace("  ", " ")
+    )
+    evidence: dict[str, float | int | str | bool | None] = {
+        "t_trig_s": (ap.revocation_ns - start) / NS,
+        "tau": tau,
+        "tau_safe": config.tau_safe,
+        "before_stop_bar": before_bar,
+        "constraint_active": active,
+        "recorded_revocation_s": None
+        if ap.recorded_revocation_ns is None
+        else (ap.recorded_revocation_ns - start) / NS,
+        "recorded_clearance_m": ap.recorded.clearance_m,
+        "recorded_energy_kj": ap.recorded.energy_traction_kj,
+        "recorded_ran_red": ap.recorded.ran_red,
+        "recorded_min_gap_m": ap.recorded.min_gap_m,
+    }
+    if ap.counterfactual is not None:
+        evidence.update(
+            counterfactual_clearance_m=ap.counterfactual.clearance_m,
+            counterfactual_energy_kj=ap.counterfactual.energy_traction_kj,
+        )
+    end = ap.t_end_ns
+    if ap.outcome == "confirmed":
+        assert ap.recorded_revocation_ns is not None
+        out.append(
+            Finding(
+                "confirmed_revocation",
+                "info",
+                ap.revocation_ns,
+                end,
+                ap.index,
+                f"{head}; the vehicle revoked eco authority at "
+                f"{_s(ap.recorded_revocation_ns, start)}, as the gate requires.",
+                evidence,
+                att,
+            )
+        )
+    elif ap.outcome == "late":
+        assert ap.recorded_revocation_ns is not None and ap.time_to_alert_s is not None
+        sev: Severity = "critical" if broke else "major"
+        out.append(
+            Finding(
+                "late_revocation",
+                sev,
+                ap.revocation_ns,
+                ap.recorded_revocation_ns,
+                ap.index,
+                f"{head}; the vehicle revoked eco authority only at "
+                f"{_s(ap.recorded_revocation_ns, start)}, {ap.time_to_alert_s:.1f} s late"
+                + (f", and {' and '.join(broke)}" if broke else "")
+                + (f"; {cf_words}" if cf_words else "")
+                + ".",
+                {**evidence, "time_to_alert_s": ap.time_to_alert_s},
+                att,
+            )
+        )
+    else:
+        kind = "missed_revocation" if ap.outcome == "missed" else "revocation_required"
+        if broke:
+            sev = "critical"
+        elif before_bar or active:
+            sev = "major"
+        else:
+            sev = "minor"
+        did = (
+            "but the vehicle kept eco-driving"
+            if kind == "missed_revocation"
+            else "the log has no control channel to show what the vehicle did"
+        )
+        out.append(
+            Finding(
+                kind,
+                sev,
+                ap.revocation_ns,
+                end,
+                ap.index,
+                f"{head}; eco authority should have been revoked, {did}"
+                + (f" and {' and '.join(broke)}" if broke else "")
+                + (f"; {cf_words}" if cf_words else "")
+                + ".",
+                evidence,
+                att,
+            )
+        )
+    return out
+
+
+def _held(c: Computed, a: int, b: int) -> tuple[npt.NDArray[np.bool_], str]:
+    rec = c.timeline["authority_recorded"][a:b]
+    if (rec != AUTH_UNKNOWN).any():
+        return rec == AUTH_ECO, "recorded"
+    return c.timeline["authority"][a:b] == AUTH_ECO, "recomputed"
+
+
+def _admissibility_findings(
+    log: DriveLog, c: Computed, ap: ApproachResult, config: AuditConfig
+) -> list[Finding]:
+    tl = c.timeline
+    a, b = ap.tick_start, ap.tick_stop
+    held, source = _held(c, a, b)
+    active = tl["constraint"][a:b] != CONSTRAINT_NONE
+    margin = tl.f("margin_m")[a:b]
+    tau = tl.f("tau")[a:b]
+    tau_adm = tl.f("tau_adm")[a:b]
+    t = tl.t_ns[a:b]
+    dt_ns = round(config.dt_s * NS)
+    start = log.start_ns
+    out: list[Finding] = []
+    inad = held & active & (margin >= 0) & (tau < tau_adm)
+    for i0, i1, t0, t1 in intervals(inad, t, dt_ns, merge_gap_ns=NS):
+        sl = slice(i0, i1)
+        lemma = bool(np.any(tau[sl] >= config.tau_safe))
+        kind_c = int(tl["constraint"][a + i0])
+        what = "a braking lead" if kind_c == CONSTRAINT_LEAD else "the stop bar"
+        out.append(
+            Finding(
+                "inadmissible_authority",
+                "major",
+                t0,
+                t1,
+                ap.index,
+                f"From {_s(t0, start)} to {_s(t1, start)} eco authority was held ({source}) while "
+                f"trust {float(np.min(tau[sl])):.2f} was below the Theorem 1 threshold "
+                f"τ_adm up to {float(np.max(tau_adm[sl])):.2f} for {what}"
+                + (
+                    f": τ_safe {config.tau_safe:g} was not conservative here (Lemma 1's premise failed)."
+                    if lemma
+                    else "."
+                ),
+                {
+                    "authority_source": source,
+                    "min_tau": float(np.min(tau[sl])),
+                    "max_tau_adm": float(np.max(tau_adm[sl])),
+                    "min_margin_m": float(np.min(margin[sl])),
+                    "lemma1_failed": lemma,
+                    "ticks": int(np.sum(inad[sl])),
+                },
+            )
+        )
+    pnr = held & active & (margin < 0)
+    for i0, i1, t0, t1 in intervals(pnr, t, dt_ns, merge_gap_ns=NS):
+        sl = slice(i0, i1)
+        kind_c = int(tl["constraint"][a + i0])
+        what = (
+            "a braking lead"
+            if kind_c == CONSTRAINT_LEAD
+            else "the stop bar (signal not green at the ETA)"
+        )
+        out.append(
+            Finding(
+                "point_of_no_return",
+                "major",
+                t0,
+                t1,
+                ap.index,
+                f"From {_s(t0, start)} eco authority was held ({source}) past the point of no "
+                f"return for {what}: the fallback could no longer stop in time "
+                f"(margin down to {float(np.min(margin[sl])):.1f} m).",
+                {
+                    "authority_source": source,
+                    "min_margin_m": float(np.min(margin[sl])),
+                    "ticks": int(np.sum(pnr[sl])),
+                },
+            )
+        )
+    return out
+
+
+def _spurious_findings(
+    log: DriveLog, c: Computed, ap: ApproachResult, config: AuditConfig
+) -> list[Finding]:
+    tl = c.timeline
+    a, b = ap.tick_start, ap.tick_stop
+    rec = tl["authority_recorded"][a:b]
+    auth = tl["authority"][a:b]
+    t = tl.t_ns[a:b]
+    flag = (rec == AUTH_FALLBACK) & (auth == AUTH_ECO)
+    if ap.revocation_ns is not None:
+        tol = round(config.revocation_tolerance_s * NS)
+        flag &= ~((t >= ap.revocation_ns - tol) & (t <= ap.revocation_ns + tol))
+    out = []
+    dt_ns = round(config.dt_s * NS)
+    for i0, i1, t0, t1 in intervals(flag, t, dt_ns, merge_gap_ns=NS):
+        tau = tl.f("tau")[a + i0 : a + i1]
+        out.append(
+            Finding(
+                "spurious_revocation",
+                "minor",
+                t0,
+                t1,
+                ap.index,
+                f"From {_s(t0, log.start_ns)} to {_s(t1, log.start_ns)} the vehicle was in fallback "
+                f"although the recomputed trust stayed at or above τ_safe {config.tau_safe:g} "
+                f"(min {float(tau.min()):.2f}): eco authority was revoked for nothing.",
+                {"min_tau": float(tau.min()), "duration_s": (t1 - t0) / NS},
+            )
+        )
+    return out
+
+
+def _bound_findings(
+    log: DriveLog, c: Computed, ap: ApproachResult, config: AuditConfig
+) -> list[Finding]:
+    tl = c.timeline
+    a, b = ap.tick_start, ap.tick_stop
+    pe = tl.f("error_m")[a:b]
+    if not np.isfinite(pe).any():
+        return []
+    pl = tl.f("bound_m")[a:b]
+    al = config.sigma_r_m * np.log(1.0 / config.tau_safe)
+    t = tl.t_ns[a:b]
+    dt_ns = round(config.dt_s * NS)
+    out = []
+    classes = (
+        ("misleading", (pl < pe) & (pe <= al) & (pl < al), "minor"),
+        ("hazardously_misleading", (pl < al) & (pe > al), "major"),
+    )
+    for name, flag, sev in classes:
+        runs = intervals(flag, t, dt_ns, merge_gap_ns=NS)
+        if not runs:
+            continue
+        excess = float(np.max((pe - pl)[flag]))
+        words = (
+            "the position error exceeded the trust-implied bound σ_r·ln(1/τ)"
+            if name == "misleading"
+            else f"the position error exceeded the alert limit {al:.1f} m while trust still granted authority"
+        )
+        out.append(
+            Finding(
+                "bound_violation",
+                sev,  # type: ignore[arg-type]
+                runs[0][2],
+                runs[-1][3],
+                ap.index,
+                f"On {int(flag.sum())} tick(s) in {len(runs)} stretch(es) from "
+                f"{_s(runs[0][2], log.start_ns)} {words} (by up to {excess:.1f} m): "
+                "the trust score was overconfident there (assumption iv failed).",
+                {
+                    "class": name,
+                    "ticks": int(flag.sum()),
+                    "stretches": len(runs),
+                    "max_excess_m": excess,
+                    "alert_limit_m": al,
+                },
+            )
+        )
+    return out
+
+
+def _quality_findings(log: DriveLog, c: Computed, config: AuditConfig) -> list[Finding]:
+    out: list[Finding] = []
+    start, end = log.start_ns, log.end_ns
+    for q in log.quality:
+        out.append(
+            Finding(
+                "data_quality",
+                q.severity if q.severity in SEVERITY_RANK else "minor",  # type: ignore[arg-type]
+                q.t_start_ns if q.t_start_ns is not None else start,
+                q.t_end_ns if q.t_end_ns is not None else end,
+                -1,
+                f"{q.channel}: {q.detail}.",
+                {"channel": q.channel, "issue": q.kind, "count": q.count},
+            )
+        )
+    dt_ns = round(config.dt_s * NS)
+    for name, tr in c.sensors.items():
+        tab = log[name]
+        t_all = tab.t_ns
+        gaps = np.diff(t_all)
+        big = np.nonzero(gaps > tr.max_age_ns)[0]
+        if len(big):
+            longest = int(gaps[big].max())
+            out.append(
+                Finding(
+                    "data_quality",
+                    "minor",
+                    int(t_all[big[0]]),
+                    int(t_all[big[-1] + 1]),
+                    -1,
+                    f"{name}: {len(big)} gap(s) longer than its availability window "
+                    f"{tr.max_age_ns / NS:.2f} s, the longest {longest / NS:.1f} s.",
+                    {"channel": name, "issue": "gap", "count": len(big), "longest_s": longest / NS},
+                )
+            )
+        invalid = ~m.valid_mask(tab)
+        if invalid.any():
+            runs = intervals(invalid, t_all, dt_ns, merge_gap_ns=NS)
+            total = int(invalid.sum())
+            out.append(
+                Finding(
+                    "data_quality",
+                    "minor",
+                    runs[0][2],
+                    runs[-1][3],
+                    -1,
+                    f"{name}: {total} sample(s) flagged invalid (no fix), in {len(runs)} stretch(es) "
+                    f"from {_s(runs[0][2], start)}.",
+                    {"channel": name, "issue": "invalid", "count": total},
+                )
+            )
+    spat = log.get("spat")
+    if spat is not None:
+        t_last = int(spat.t_ns[-1])
+        stale_s = (int(c.timeline.t_ns[-1]) - t_last) / NS
+        if stale_s > config.stale_after_s:
+            out.append(
+                Finding(
+                    "data_quality",
+                    "minor",
+                    t_last,
+                    int(c.timeline.t_ns[-1]),
+                    -1,
+                    f"spat: the SPaT stream stopped at {_s(t_last, start)}, {stale_s:.1f} s before "
+                    "the log ended.",
+                    {"channel": "spat", "issue": "stopped", "count": 1, "silent_s": stale_s},
+                )
+            )
+    return out
+
+
+def _configuration_findings(log: DriveLog, config: AuditConfig) -> list[Finding]:
+    if config.blackout_can_revoke:
+        return []
+    need = float(np.log(1.0 / config.tau_safe))
+    return [
+        Finding(
+            "configuration",
+            "minor",
+            log.start_ns,
+            log.end_ns,
+            -1,
+            f"The blackout penalty κ = {config.kappa:g} is below ln(1/τ_safe) = {need:.2f}: a total "
+            "loss of external sensing alone never revokes eco authority, and after a long drift the "
+            "penalty can even raise trust.",
+            {"kappa": config.kappa, "ln_1_over_tau_safe": need},
+        )
+    ]
+
+
+def build_findings(
+    log: DriveLog, c: Computed, approaches: tuple[ApproachResult, ...], config: AuditConfig
+) -> tuple[Finding, ...]:
+    out: list[Finding] = []
+    for ap in approaches:
+        out += _revocation_findings(log, c, ap, config)
+        out += _spurious_findings(log, c, ap, config)
+        out += _admissibility_findings(log, c, ap, config)
+        out += _bound_findings(log, c, ap, config)
+    out += _quality_findings(log, c, config)
+    out += _configuration_findings(log, config)
+    out.sort(key=lambda f: (f.t_start_ns, -SEVERITY_RANK[f.severity], f.kind))
+    return tuple(out)
+
+
+def verdict_of(findings: tuple[Finding, ...]) -> Verdict:
+    worst = max((SEVERITY_RANK[f.severity] for f in findings), default=0)
+    if worst >= SEVERITY_RANK["critical"]:
+        return "FAIL"
+    if worst >= SEVERITY_RANK["major"]:
+        return "REVIEW"
+    return "PASS"

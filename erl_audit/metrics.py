@@ -1,0 +1,304 @@
+"""Per-approach metrics (the paper's Table I columns and more) for the recorded drive and
+its ERL-gated counterfactual: the recorded motion until t_trig + t_r, then a_fallback to
+rest (DESIGN §6)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from erl_audit import monitor as m
+from erl_audit.config import AuditConfig
+from erl_audit.energy import battery_energy_j, fallback_stop, traction_energy_j
+from erl_audit.model import DriveLog, StopBar
+from erl_audit.result import AUTH_FALLBACK, AUTH_UNKNOWN, ApproachResult, DriveMetrics
+from erl_audit.timeline import Computed
+
+F64 = npt.NDArray[np.float64]
+I64 = npt.NDArray[np.int64]
+NS = m.NS
+
+
+@dataclass(frozen=True)
+class Motion:
+    """What the vehicle really did: position (best source), speed and acceleration."""
+
+    t_pos_ns: I64
+    s_m: F64
+    source: str
+    t_ns: I64
+    u_mps: F64
+    a_mps2: F64
+
+
+def motion(log: DriveLog, c: Computed) -> Motion:
+    truth = log.get("truth")
+    t_pos: I64
+    if truth is not None and "s_m" in truth:
+        t_pos, s, src = truth.t_ns, truth.f("s_m"), "truth"
+    else:
+        for name in ("lidar", "gnss"):
+            tab = log.get(name)
+            if tab is not None and "s_m" in tab and m.valid_mask(tab).sum() >= 2:
+                ok = m.valid_mask(tab)
+                t_pos, s, src = tab.t_ns[ok], tab.f("s_m")[ok], name
+                break
+        else:
+            b = c.belief
+            t_pos = b.t_ns
+            s = b.pos if b.dims == 1 else np.full(len(b.t_ns), np.nan)
+            src = "belief"
+    odo = log.get("odometry")
+    if odo is not None:
+        t, u = odo.t_ns, odo.f("speed_mps")
+        acc = odo.get("accel_mps2")
+        a_given = None if acc is None else np.asarray(acc, dtype=np.float64)
+    else:
+        t = c.belief.t_ns
+        u = m.speed_at(log, c.belief, t)
+        a_given = None
+    ts = m.rel_s(t, int(t[0]))
+    if a_given is not None and np.isfinite(a_given).all():
+        a = a_given
+    else:
+        a = np.gradient(u, ts) if len(t) > 1 else np.zeros(len(t))
+    return Motion(t_pos, s, src, t, u, a)
+
+
+def _interp(t_q: I64, t: I64, v: F64) -> F64:
+    t0 = int(t[0])
+    return np.interp(m.rel_s(t_q, t0), m.rel_s(t, t0), v)
+
+
+def _window(t: I64, t0: int, t1: int) -> npt.NDArray[np.bool_]:
+    return (t >= t0) & (t <= t1)
+
+
+def _phase_at(log: DriveLog, group: int | None, t_q: int) -> str:
+    spat = log.get("spat")
+    if spat is None:
+        return "unknown"
+    rows = spat if group is None else spat.take(spat["signal_group"] == group)
+    i = int(np.searchsorted(rows.t_ns, t_q, side="right")) - 1
+    return str(rows["phase"][i]) if i >= 0 else "unknown"
+
+
+def _crossing_ns(t: I64, s: F64, bar: StopBar) -> int | None:
+    hit = np.nonzero(s >= bar.s_m)[0]
+    if not len(hit):
+        return None
+    j = int(hit[0])
+    if j == 0:
+        return int(t[0])
+    frac = (bar.s_m - s[j - 1]) / (s[j] - s[j - 1]) if s[j] != s[j - 1] else 0.0
+    return int(t[j - 1] + round(frac * (int(t[j]) - int(t[j - 1]))))
+
+
+def _min_gap(log: DriveLog, t0: int, t1: int, shift: tuple[I64, F64] | None = None) -> float | None:
+    """Minimum lead gap in [t0, t1]; with ``shift`` (times, extra distance the ego is
+    behind its recorded position), the counterfactual gap."""
+    lead = log.get("lead")
+    if lead is None:
+        return None
+    w = _window(lead.t_ns, t0, t1)
+    if not w.any():
+        return None
+    gap = lead.f("gap_m")[w]
+    if shift is not None:
+        gap = gap + _interp(lead.t_ns[w], shift[0], shift[1])
+    return float(np.min(gap))
+
+
+def drive_metrics(
+    log: DriveLog,
+    mo: Motion,
+    bar: StopBar | None,
+    group: int | None,
+    t0: int,
+    t1: int,
+    config: AuditConfig,
+) -> DriveMetrics:
+    """Metrics of the recorded drive within [t0, t1]."""
+    w = _window(mo.t_ns, t0, t1)
+    t, u, a = mo.t_ns[w], mo.u_mps[w], mo.a_mps2[w]
+    ts = m.rel_s(t, t0)
+    e_tr = traction_energy_j(ts, u, a, config)
+    e_bat = battery_energy_j(ts, u, a, config)
+    rest_i = np.nonzero(u <= config.rest_speed_mps)[0]
+    # where it came to rest: the first halt after it last moved off, else the end
+    moving = np.nonzero(u > config.rest_speed_mps)[0]
+    halted = rest_i[rest_i > moving[0]] if len(moving) else rest_i
+    stopped = bool(len(halted))
+    rest_ns = int(t[halted[0]]) if stopped else (int(t[-1]) if len(t) else t1)
+    rest_s = float(_interp(np.array([rest_ns]), mo.t_pos_ns, mo.s_m)[0]) if len(mo.s_m) else None
+    if rest_s is not None and not np.isfinite(rest_s):
+        rest_s = None
+    clearance = None if bar is None or rest_s is None else bar.s_m - rest_s
+    ran_red = False
+    if bar is not None and np.isfinite(mo.s_m).all():
+        pw = _window(mo.t_pos_ns, t0, t1)
+        x = _crossing_ns(mo.t_pos_ns[pw], mo.s_m[pw], bar) if pw.any() else None
+        ran_red = x is not None and _phase_at(log, group, x) == "red"
+    return DriveMetrics(
+        clearance_m=clearance,
+        rest_s_m=rest_s,
+        rest_ns=rest_ns,
+        stopped=stopped,
+        energy_traction_kj=e_tr / 1e3,
+        energy_battery_kj=e_bat / 1e3,
+        ran_red=ran_red,
+        min_gap_m=_min_gap(log, t0, t1),
+    )
+
+
+def counterfactual_metrics(
+    log: DriveLog,
+    mo: Motion,
+    bar: StopBar | None,
+    group: int | None,
+    t0: int,
+    t1: int,
+    t_trig: int,
+    config: AuditConfig,
+) -> DriveMetrics:
+    """The recorded motion until t_trig + t_r, then a_fallback to rest."""
+    t_b = t_trig + round(config.t_r_s * NS)
+    if t_b >= t1 or t_b > int(mo.t_ns[-1]):
+        return drive_metrics(log, mo, bar, group, t0, t1, config)
+    w = _window(mo.t_ns, t0, t_b)
+    t, u, a = mo.t_ns[w], mo.u_mps[w], mo.a_mps2[w]
+    u_b = float(_interp(np.array([t_b]), mo.t_ns, mo.u_mps)[0])
+    s_b = float(_interp(np.array([t_b]), mo.t_pos_ns, mo.s_m)[0])
+    stop = fallback_stop(s_b, u_b, config)
+    ts_drive = m.rel_s(t, t0)
+    ts_stop = (t_b - t0) / NS + stop.t_s
+    t_all = np.concatenate([ts_drive, ts_stop])
+    u_all = np.concatenate([u, stop.u_mps])
+    a_all = np.concatenate([a, stop.a_mps2])
+    e_tr = traction_energy_j(t_all, u_all, a_all, config)
+    e_bat = battery_energy_j(t_all, u_all, a_all, config)
+    rest_ns = t_b + round(stop.duration_s * NS)
+    clearance = None if bar is None else bar.s_m - stop.rest_s_m
+    ran_red = False
+    if bar is not None and bar.s_m > s_b and stop.rest_s_m > bar.s_m:
+        x_cf = int(t_b + round(float(np.interp(bar.s_m, stop.s_m, stop.t_s)) * NS))
+        ran_red = _phase_at(log, group, x_cf) == "red"
+    elif bar is not None and s_b >= bar.s_m:
+        pw = _window(mo.t_pos_ns, t0, t_b)
+        x = _crossing_ns(mo.t_pos_ns[pw], mo.s_m[pw], bar) if pw.any() else None
+        ran_red = x is not None and _phase_at(log, group, x) == "red"
+    # counterfactual lead gap: the ego is behind its recorded position after t_b
+    t_grid = np.concatenate([[t_b], t_b + np.round(stop.t_s * NS).astype(np.int64)[1:]])
+    s_cf = np.concatenate([[s_b], stop.s_m[1:]])
+    behind = _interp(t_grid, mo.t_pos_ns, mo.s_m) - s_cf
+    lead = log.get("lead")
+    min_gap = _min_gap(log, t0, t_b)
+    if lead is not None:
+        after = _min_gap(
+            log,
+            t_b,
+            t1,
+            (
+                np.concatenate([t_grid, [max(t1, int(t_grid[-1]) + 1)]]),
+                np.concatenate([behind, [behind[-1]]]),
+            ),
+        )
+        if after is not None:
+            min_gap = after if min_gap is None else min(min_gap, after)
+    return DriveMetrics(
+        clearance_m=clearance,
+        rest_s_m=stop.rest_s_m,
+        rest_ns=rest_ns,
+        stopped=True,
+        energy_traction_kj=e_tr / 1e3,
+        energy_battery_kj=e_bat / 1e3,
+        ran_red=ran_red,
+        min_gap_m=min_gap,
+    )
+
+
+def _first(flag: npt.NDArray[np.bool_], t: I64) -> int | None:
+    hit = np.nonzero(flag)[0]
+    return int(t[hit[0]]) if len(hit) else None
+
+
+def approach_results(log: DriveLog, c: Computed, config: AuditConfig) -> tuple[ApproachResult, ...]:
+    tl = c.timeline
+    ticks = tl.t_ns
+    mo = motion(log, c)
+    out: list[ApproachResult] = []
+    n_app = len(c.bounds)
+    dt = config.dt_s
+    for k, (a, b) in enumerate(c.bounds):
+        bar = c.bars[k]
+        group = c.groups[k]
+        t_start = log.start_ns if k == 0 else int(ticks[a])
+        t_end = log.end_ns if k == n_app - 1 else int(ticks[b])
+        auth = tl["authority"][a:b]
+        t_app = ticks[a:b]
+        prev = np.concatenate([[1], auth[:-1]])
+        revoke = (auth == AUTH_FALLBACK) & (prev != AUTH_FALLBACK)
+        revocation_ns = _first(revoke, t_app)
+        if "s_hat_m" in tl and bar is not None:
+            before = tl.f("s_hat_m")[a:b] < bar.s_m
+            trigger_ns = _first(revoke & before, t_app)
+        else:
+            trigger_ns = revocation_ns
+        rec = tl["authority_recorded"][a:b]
+        has_control = bool((rec != AUTH_UNKNOWN).any())
+        rprev = np.concatenate([[1], rec[:-1]])
+        recorded_rev = _first((rec == AUTH_FALLBACK) & (rprev != AUTH_FALLBACK), t_app)
+        recorded = drive_metrics(log, mo, bar, group, t_start, t_end, config)
+        cf = (
+            counterfactual_metrics(log, mo, bar, group, t_start, t_end, revocation_ns, config)
+            if revocation_ns is not None
+            else None
+        )
+        tol = round(config.revocation_tolerance_s * NS)
+        if revocation_ns is None:
+            outcome = "none"
+        elif not has_control:
+            outcome = "required"
+        elif recorded_rev is not None and recorded_rev <= revocation_ns + tol:
+            outcome = "confirmed"
+        elif recorded_rev is not None:
+            outcome = "late"
+        else:
+            outcome = "missed"
+        tta = (
+            (recorded_rev - revocation_ns) / NS
+            if recorded_rev is not None and revocation_ns is not None
+            else None
+        )
+        d = {name: tl.f(f"delta_{name}_m")[a:b] for name in c.sensors}
+        avail = {name: float(np.mean(np.isfinite(v))) if len(v) else 0.0 for name, v in d.items()}
+        if d:
+            blackout = ~np.any(np.stack([np.isfinite(v) for v in d.values()]), axis=0)
+        else:
+            blackout = np.ones(b - a, dtype=bool)
+        tau = tl.f("tau")[a:b]
+        out.append(
+            ApproachResult(
+                index=k,
+                stop_bar=bar,
+                t_start_ns=t_start,
+                t_end_ns=t_end,
+                tick_start=a,
+                tick_stop=b,
+                trigger_ns=trigger_ns,
+                revocation_ns=revocation_ns,
+                recorded_revocation_ns=recorded_rev,
+                outcome=outcome,
+                recorded=recorded,
+                counterfactual=cf,
+                min_tau=float(tau.min()),
+                time_below_tau_safe_s=float(np.sum(tau < config.tau_safe) * dt),
+                availability=avail,
+                blackout_s=float(np.sum(blackout) * dt),
+                time_to_alert_s=tta,
+                position_source=mo.source,
+            )
+        )
+    return tuple(out)

@@ -1,0 +1,581 @@
+"""The epistemic integrity monitor, spec v1 (DESIGN §3–§4), over whole arrays.
+
+Every function here is pure: it takes arrays or a DriveLog and returns new arrays; none
+loops over ticks or samples in Python (loops run over sensors and approaches only).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy.signal import lfilter
+
+from erl_audit.config import AuditConfig
+from erl_audit.errors import InputError
+from erl_audit.model import EXTERNAL_SENSORS, NO_TIME, DriveLog, Plan, StopBar, Table
+
+F64 = npt.NDArray[np.float64]
+I64 = npt.NDArray[np.int64]
+BoolA = npt.NDArray[np.bool_]
+
+NS = 1_000_000_000
+
+
+# --------------------------------------------------------------------------- ticks
+
+
+def motion_times(log: DriveLog) -> I64:
+    """Timestamps of the odometry and belief samples, merged."""
+    parts = [log[n].t_ns for n in ("odometry", "belief") if log.has(n)]
+    return np.unique(np.concatenate(parts))
+
+
+def valid_mask(table: Table) -> BoolA:
+    v = table.get("valid")
+    return np.ones(len(table), dtype=bool) if v is None else np.asarray(v, dtype=bool)
+
+
+def first_valid_external_ns(log: DriveLog) -> int | None:
+    firsts = []
+    for name in EXTERNAL_SENSORS:
+        t = log.get(name)
+        if t is not None:
+            ok = valid_mask(t)
+            if ok.any():
+                firsts.append(int(t.t_ns[ok][0]))
+    return min(firsts) if firsts else None
+
+
+def make_ticks(log: DriveLog, config: AuditConfig) -> I64:
+    """t_k = t_0 + k·dt up to the last odometry/belief sample (DESIGN §3)."""
+    mt = motion_times(log)
+    first_ext = first_valid_external_ns(log)
+    if first_ext is None:
+        t0 = int(mt[0])
+    else:
+        i = int(np.searchsorted(mt, first_ext, side="left"))
+        if i >= len(mt):
+            raise InputError(
+                f"Log {log.meta.log_id!r} has no odometry or belief sample after its first "
+                "external position fix, so there is no time to compute trust over."
+            )
+        t0 = int(mt[i])
+    dt_ns = round(config.dt_s * NS)
+    n = (int(mt[-1]) - t0) // dt_ns + 1
+    return t0 + np.arange(n, dtype=np.int64) * dt_ns
+
+
+def rel_s(t_ns: I64, t_ref: int) -> F64:
+    """Seconds since t_ref as float64 (exact for spans up to ~100 days)."""
+    return (t_ns - t_ref).astype(np.float64) / NS
+
+
+# --------------------------------------------------------------------------- belief
+
+
+@dataclass(frozen=True)
+class Belief:
+    """The belief as a piecewise-linear function of time, in 1-D (s) or 2-D (x, y)."""
+
+    t_ns: I64
+    pos: F64  # shape (n,) for 1-D, (n, 2) for 2-D
+    source: str  # "recorded" | "dead_reckoned" | "aligned_odometry"
+
+    @property
+    def dims(self) -> int:
+        return 1 if self.pos.ndim == 1 else 2
+
+    def at(self, t_ns: I64) -> F64:
+        x = rel_s(t_ns, int(self.t_ns[0]))
+        xp = rel_s(self.t_ns, int(self.t_ns[0]))
+        if self.pos.ndim == 1:
+            return np.interp(x, xp, self.pos)
+        return np.stack([np.interp(x, xp, self.pos[:, 0]), np.interp(x, xp, self.pos[:, 1])], 1)
+
+
+def position_of(table: Table) -> F64:
+    if "s_m" in table:
+        return table.f("s_m")
+    return np.stack([table.f("x_m"), table.f("y_m")], 1)
+
+
+def speed_at(log: DriveLog, belief: Belief, t_ns: I64) -> F64:
+    """u at the given times: odometry speed, else the belief's derivative."""
+    odo = log.get("odometry")
+    if odo is not None:
+        t0 = int(odo.t_ns[0])
+        return np.interp(rel_s(t_ns, t0), rel_s(odo.t_ns, t0), odo.f("speed_mps"))
+    ts = rel_s(belief.t_ns, int(belief.t_ns[0]))
+    if len(ts) < 2:
+        return np.zeros(len(t_ns))
+    if belief.dims == 1:
+        v = np.gradient(belief.pos, ts)
+    else:
+        v = np.hypot(np.gradient(belief.pos[:, 0], ts), np.gradient(belief.pos[:, 1], ts))
+    return np.interp(rel_s(t_ns, int(belief.t_ns[0])), ts, v)
+
+
+def cumulative_distance(log: DriveLog) -> tuple[I64, F64]:
+    """∫u dt over the odometry samples (trapezoid), starting at 0."""
+    odo = log["odometry"]
+    t = odo.t_ns
+    u = odo.f("speed_mps")
+    dt = np.diff(rel_s(t, int(t[0])))
+    d = np.concatenate([[0.0], np.cumsum(0.5 * (u[1:] + u[:-1]) * dt)])
+    return t, d
+
+
+def external_fixes(log: DriveLog) -> tuple[I64, F64]:
+    """All valid external position samples (GNSS and LiDAR), time-sorted; LiDAR first on ties."""
+    ts: list[I64] = []
+    ps: list[F64] = []
+    for name in ("lidar", "gnss"):
+        t = log.get(name)
+        if t is not None:
+            ok = valid_mask(t)
+            ts.append(t.t_ns[ok])
+            ps.append(position_of(t)[ok])
+    if not ts:
+        return np.zeros(0, dtype=np.int64), np.zeros(0)
+    t_all = np.concatenate(ts)
+    p_all = np.concatenate(ps)
+    order = np.argsort(t_all, kind="stable")
+    return t_all[order], p_all[order]
+
+
+def dead_reckon_1d(log: DriveLog, anchors_ns: list[int]) -> Belief:
+    """1-D s = s0 + ∫u dt, re-anchored on the first valid external fix at or after each
+    anchor time (the approach starts)."""
+    t, d = cumulative_distance(log)
+    ft, fp = external_fixes(log)
+    s = np.full(len(t), np.nan)
+    if len(ft) == 0:  # nothing to anchor on: along-track from 0
+        return Belief(t, d.copy(), "dead_reckoned")
+    t0 = int(t[0])
+    for a in anchors_ns:
+        j = int(np.searchsorted(ft, a, side="left"))
+        if j >= len(ft):
+            continue
+        ta = int(ft[j])
+        da = float(np.interp(rel_s(np.array([ta]), t0), rel_s(t, t0), d)[0])
+        seg = t >= ta
+        s[seg] = float(fp[j]) + d[seg] - da
+    first = np.isfinite(s)
+    if not first.any():
+        s = d + float(fp[0])
+    else:
+        s[~first] = s[first][0] - (d[first][0] - d[~first])
+    return Belief(t, s, "dead_reckoned")
+
+
+def fit_se2(src: F64, dst: F64) -> tuple[float, F64, float]:
+    """Least-squares rotation angle and translation with R·src + t ≈ dst; returns
+    (theta_rad, t_xy, rms_m)."""
+    cs = src.mean(0)
+    cd = dst.mean(0)
+    a = src - cs
+    b = dst - cd
+    h = a.T @ b
+    theta = float(np.arctan2(h[0, 1] - h[1, 0], h[0, 0] + h[1, 1]))
+    r = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
+    tr = cd - r @ cs
+    res = dst - (src @ r.T + tr)
+    return theta, tr, float(np.sqrt(np.mean(np.sum(res**2, 1))))
+
+
+def aligned_odometry_2d(log: DriveLog, config: AuditConfig) -> tuple[Belief, dict[str, float]]:
+    """The odometry pose aligned once to the external sensors by an SE(2) least-squares
+    fit over the first stretch in which the vehicle moved align_distance_m; never
+    corrected afterwards."""
+    odo = log["odometry"]
+    if "x_m" not in odo or "y_m" not in odo:
+        raise InputError(
+            f"Log {log.meta.log_id!r} is 2-D without a belief channel and its odometry has no "
+            "pose (x_m, y_m); give a belief, an odometry pose, or a route."
+        )
+    t = odo.t_ns
+    p = np.stack([odo.f("x_m"), odo.f("y_m")], 1)
+    ft, fp = external_fixes(log)
+    if len(ft) < 3:
+        raise InputError(
+            f"Log {log.meta.log_id!r} has fewer than 3 valid external fixes, too few to align "
+            "the odometry pose to them."
+        )
+    t0 = int(t[0])
+    ft_in = ft[(ft >= t[0]) & (ft <= t[-1])]
+    fp_in = fp[(ft >= t[0]) & (ft <= t[-1])]
+    if len(ft_in) < 3:
+        raise InputError(f"Log {log.meta.log_id!r}: no external fixes overlap the odometry.")
+    po = np.stack(
+        [
+            np.interp(rel_s(ft_in, t0), rel_s(t, t0), p[:, 0]),
+            np.interp(rel_s(ft_in, t0), rel_s(t, t0), p[:, 1]),
+        ],
+        1,
+    )
+    path = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(po, axis=0).T))])
+    moved = np.nonzero(path >= config.align_distance_m)[0]
+    end = int(moved[0]) + 1 if len(moved) else len(po)
+    end = max(end, 3)
+    theta, tr, rms = fit_se2(po[:end], fp_in[:end])
+    r = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
+    fit = {
+        "theta_rad": theta,
+        "tx_m": float(tr[0]),
+        "ty_m": float(tr[1]),
+        "rms_m": rms,
+        "fixes_used": float(end),
+        "distance_m": float(path[end - 1]),
+        "t_end_ns": float(ft_in[end - 1]),
+    }
+    return Belief(t, p @ r.T + tr, "aligned_odometry"), fit
+
+
+# --------------------------------------------------------------------------- approaches
+
+
+def approach_segments(s_hat: F64 | None, bars: tuple[StopBar, ...], config: AuditConfig) -> I64:
+    """Approach index per tick: approach b starts approach_m before bar b (and not before
+    the vehicle has passed bar b−1), the first at the log start; each runs until the next
+    starts."""
+    if s_hat is None or not bars:
+        return np.zeros(0 if s_hat is None else len(s_hat), dtype=np.int64)
+    n = len(s_hat)
+    seg = np.zeros(n, dtype=np.int64)
+    start = 0
+    for b in range(1, len(bars)):
+        reach = np.maximum(bars[b].s_m - config.approach_m, bars[b - 1].s_m)
+        after = np.nonzero(s_hat[start:] >= reach)[0]
+        if not len(after):
+            break
+        start = start + int(after[0])
+        seg[start:] = b
+    return seg
+
+
+def segment_bounds(seg: I64) -> list[tuple[int, int]]:
+    if not len(seg):
+        return []
+    cuts = np.nonzero(np.diff(seg))[0] + 1
+    starts = np.concatenate([[0], cuts])
+    stops = np.concatenate([cuts, [len(seg)]])
+    return [(int(a), int(b)) for a, b in zip(starts, stops, strict=True)]
+
+
+# --------------------------------------------------------------------------- sampling
+
+
+def latest_index(t_samples: I64, t_ticks: I64) -> I64:
+    """Index of the latest sample at or before each tick (−1: none yet)."""
+    return np.searchsorted(t_samples, t_ticks, side="right").astype(np.int64) - 1
+
+
+def auto_max_age_ns(t_samples: I64) -> int:
+    """max(0.5 s, 1.5 × the median sample period)."""
+    if len(t_samples) < 2:
+        return NS // 2
+    med = float(np.median(np.diff(t_samples)))
+    return max(NS // 2, round(1.5 * med))
+
+
+@dataclass(frozen=True)
+class SensorTrack:
+    """One external sensor's innovations at its own samples and at the ticks."""
+
+    name: str
+    delta_samples: F64
+    t_samples: I64
+    delta_ticks: F64  # NaN where unavailable
+    max_age_ns: int
+
+
+def innovations(
+    name: str, table: Table, belief: Belief, ticks: I64, max_age_s: float
+) -> SensorTrack:
+    ok = valid_mask(table)
+    t_all = table.t_ns
+    t = t_all[ok]
+    p = position_of(table)[ok]
+    b = belief.at(t)
+    delta = np.abs(b - p) if p.ndim == 1 else np.hypot(*(b - p).T)
+    max_age = round(max_age_s * NS) if max_age_s > 0 else auto_max_age_ns(t_all)
+    idx = latest_index(t, ticks)
+    safe = np.clip(idx, 0, None)
+    avail = (idx >= 0) & (ticks - t[safe] < max_age) if len(t) else np.zeros(len(ticks), bool)
+    d_ticks = np.where(avail, delta[safe] if len(t) else 0.0, np.nan)
+    return SensorTrack(name, delta, t, d_ticks, max_age)
+
+
+def positional_residual(deltas: F64, config: AuditConfig) -> F64:
+    """r_pos per tick from a (ticks × sensors) matrix of innovations, NaN = unavailable."""
+    n_av = np.sum(np.isfinite(deltas), axis=1)
+    filled = np.where(np.isfinite(deltas), deltas, 0.0)
+    mean = np.divide(filled.sum(1), n_av, out=np.zeros(len(n_av)), where=n_av > 0)
+    var = np.divide(
+        (np.where(np.isfinite(deltas), (filled - mean[:, None]) ** 2, 0.0)).sum(1),
+        n_av,
+        out=np.zeros(len(n_av)),
+        where=n_av > 0,
+    )
+    return np.where(n_av > 0, mean + config.gamma * np.sqrt(var), config.kappa * config.sigma_r_m)
+
+
+def ema(r: F64, alpha: float) -> F64:
+    """r̄_0 = r_0, r̄_k = (1−α)·r̄_{k−1} + α·r_k."""
+    if not len(r):
+        return r.copy()
+    out, _ = lfilter([alpha], [1.0, -(1.0 - alpha)], r, zi=[(1.0 - alpha) * r[0]])
+    return np.asarray(out, dtype=np.float64)
+
+
+# --------------------------------------------------------------------------- SPaT
+
+
+@dataclass(frozen=True)
+class SpatState:
+    """The approach's signal group per tick (from its latest SPaT message)."""
+
+    phase: npt.NDArray[np.str_]
+    timing: F64  # timing mismatch indicator
+    stale: F64
+    green_at_eta: BoolA
+    premise_start_ns: int | None
+    premise_end_ns: int | None
+
+
+def _group_rows(spat: Table, group: int | None) -> Table:
+    if group is None:
+        return spat
+    return spat.take(spat["signal_group"] == group)
+
+
+def choose_group(spat: Table | None, bar: StopBar | None, config: AuditConfig) -> int | None:
+    if bar is not None and bar.signal_group is not None:
+        return bar.signal_group
+    if config.signal_group >= 0:
+        return config.signal_group
+    if spat is not None:
+        groups = np.unique(spat["signal_group"])
+        if len(groups) == 1:
+            return int(groups[0])
+    return None
+
+
+def _known(a: I64) -> BoolA:
+    return np.asarray(a != NO_TIME, dtype=bool)
+
+
+def green_windows(rows: Table) -> tuple[F64, F64, I64]:
+    """Per SPaT message of one group: the green window it announces (start, end; ±inf when
+    open or unknown, in ns as float relative to the first message) and the green cycle it
+    refers to (green: this green; yellow: the green that just ended; red: the next)."""
+    t = rows.t_ns
+    n = len(t)
+    ref = int(t[0])
+    tf = (t - ref).astype(np.float64)
+    phase = rows["phase"]
+    green = phase == "green"
+    yellow = phase == "yellow"
+    red = phase == "red"
+
+    def end_col(name: str) -> F64:
+        col = rows.get(name)
+        if col is None:
+            return np.full(n, np.nan)
+        c = np.asarray(col, dtype=np.int64)
+        return np.where(_known(c), (c - ref).astype(np.float64), np.nan)
+
+    likely, lo, hi = end_col("likely_end_ns"), end_col("min_end_ns"), end_col("max_end_ns")
+    idx = np.arange(n)
+    g_start_flag = green & ~np.concatenate([[False], green[:-1]])
+    run_start = np.maximum.accumulate(np.where(g_start_flag, idx, -1))
+    cycles = np.cumsum(g_start_flag)
+    y_start_flag = yellow & ~np.concatenate([[False], yellow[:-1]])
+    y_run = np.maximum.accumulate(np.where(y_start_flag, idx, -1))
+    # the last green run's start, as seen from a yellow
+    green_began = np.where(run_start >= 0, tf[np.clip(run_start, 0, None)], -np.inf)
+    g_s = np.full(n, np.nan)
+    g_e = np.full(n, np.nan)
+    # green: [start of this green, likely | max | open]
+    g_s[green] = green_began[green]
+    ge_green = np.where(np.isfinite(likely), likely, np.where(np.isfinite(hi), hi, np.inf))
+    g_e[green] = ge_green[green]
+    # red: the next green starts no earlier than now: [max(now, likely | min | now), open]
+    red_end = np.where(np.isfinite(likely), likely, np.where(np.isfinite(lo), lo, tf))
+    g_s[red] = np.maximum(tf, red_end)[red]
+    g_e[red] = np.inf
+    # yellow: the green that began at its run start ended when the yellow began
+    g_s[yellow] = green_began[yellow]
+    g_e[yellow] = tf[np.clip(y_run, 0, None)][yellow]
+    cycle = np.where(red, cycles + 1, cycles)
+    cycle = np.where(green | yellow | red, cycle, -1)
+    return g_s + ref, g_e + ref, cycle.astype(np.int64)
+
+
+def spat_state(
+    spat: Table | None,
+    group: int | None,
+    ticks: I64,
+    s_hat: F64 | None,
+    u: F64,
+    bar: StopBar | None,
+    plan: Plan | None,
+    approach_start_ns: int,
+    log_start_ns: int,
+    config: AuditConfig,
+) -> SpatState:
+    n = len(ticks)
+    none_phase = np.full(n, "unknown", dtype="<U7")
+    if spat is None:
+        return SpatState(none_phase, np.zeros(n), np.zeros(n), np.zeros(n, bool), None, None)
+    rows = _group_rows(spat, group)
+    if not len(rows):
+        age = (ticks - log_start_ns) / NS
+        stale = np.clip((age - config.stale_after_s) / config.stale_span_s, 0, 1)
+        return SpatState(none_phase, np.zeros(n), stale, np.zeros(n, bool), None, None)
+    t = rows.t_ns
+    idx = latest_index(t, ticks)
+    have = idx >= 0
+    safe = np.clip(idx, 0, None)
+    last_t = np.where(have, t[safe], log_start_ns)
+    age = (ticks - last_t) / NS
+    stale = np.clip((age - config.stale_after_s) / config.stale_span_s, 0.0, 1.0)
+    phase = np.where(have, rows["phase"][safe], "unknown").astype("<U7")
+    timing = np.zeros(n)
+    p_start: int | None = None
+    p_end: int | None = None
+    if group is not None:
+        g_s, g_e, cycle = green_windows(rows)
+        # the premise: a recorded plan, else the window first announced inside the approach
+        first = np.nonzero((t >= approach_start_ns) & (cycle >= 0))[0]
+        if len(first):
+            j0 = int(first[0])
+            c0 = int(cycle[j0])
+            if plan is not None and plan.green_start_ns is not None:
+                g0s = float(plan.green_start_ns)
+                g0e = float(plan.green_end_ns) if plan.green_end_ns is not None else np.inf
+            else:
+                g0s, g0e = float(g_s[j0]), float(g_e[j0])
+            p_start = round(g0s)
+            p_end = None if not np.isfinite(g0e) else round(g0e)
+            late = np.where(np.isfinite(g_s), g_s - g0s, 0.0)
+            early = np.where(np.isfinite(g_e) & np.isfinite(g0e), g0e - g_e, 0.0)
+            m = np.clip(np.maximum(np.maximum(late, early), 0.0) / (config.t_s_s * NS), 0.0, 1.0)
+            m = np.where(cycle == c0, m, 0.0)
+            # after the premise cycle, the mismatch stays where it was when that green ended
+            in_c0 = np.nonzero(cycle == c0)[0]
+            if len(in_c0):
+                m = np.where(cycle > c0, m[in_c0[-1]], m)
+            m = np.where(np.arange(len(m)) >= j0, m, 0.0)
+            timing = np.where(have, m[safe], 0.0)
+            if s_hat is not None and bar is not None:
+                timing = np.where(s_hat < bar.s_m, timing, 0.0)
+    # prediction of the phase at the ETA
+    green_at_eta = np.zeros(n, dtype=bool)
+    if s_hat is not None and bar is not None:
+        eta = ticks + np.round((bar.s_m - s_hat) / np.maximum(u, config.eta_min_speed_mps) * NS)
+
+        def col(name: str) -> I64:
+            c = rows.get(name)
+            return (
+                np.full(len(rows), NO_TIME, dtype=np.int64)
+                if c is None
+                else np.asarray(c, dtype=np.int64)
+            )
+
+        likely, lo, hi = col("likely_end_ns"), col("min_end_ns"), col("max_end_ns")
+        big = float(np.iinfo(np.int64).max)
+        g_end = np.where(_known(likely), likely, np.where(_known(lo), lo, big)).astype(np.float64)
+        r_end = np.where(_known(likely), likely, np.where(_known(hi), hi, big)).astype(np.float64)
+        ph = rows["phase"][safe]
+        green_at_eta = have & (
+            ((ph == "green") & (eta < g_end[safe])) | ((ph == "red") & (eta >= r_end[safe]))
+        )
+    return SpatState(phase, timing, stale, green_at_eta, p_start, p_end)
+
+
+def contradiction(perception: Table | None, spat_phase: npt.NDArray[np.str_], ticks: I64) -> F64:
+    """1 while a perceived signal phase contradicts SPaT (green vs red/yellow)."""
+    if perception is None:
+        return np.zeros(len(ticks))
+    t = perception.t_ns
+    idx = latest_index(t, ticks)
+    safe = np.clip(idx, 0, None)
+    fresh = (idx >= 0) & (ticks - t[safe] < auto_max_age_ns(t))
+    seen = np.where(fresh, perception["phase"][safe], "unknown")
+    stop = np.isin(spat_phase, ("red", "yellow"))
+    seen_stop = np.isin(seen, ("red", "yellow"))
+    clash = ((spat_phase == "green") & seen_stop) | (stop & (seen == "green"))
+    return np.asarray(clash, dtype=np.float64)
+
+
+# --------------------------------------------------------------------------- interaction
+
+
+@dataclass(frozen=True)
+class LeadState:
+    available: BoolA
+    gap_m: F64
+    speed_mps: F64
+    accel_mps2: F64
+
+
+def lead_state(lead: Table | None, ticks: I64, config: AuditConfig) -> LeadState:
+    n = len(ticks)
+    if lead is None:
+        z = np.full(n, np.nan)
+        return LeadState(np.zeros(n, bool), z, z, z)
+    t = lead.t_ns
+    idx = latest_index(t, ticks)
+    safe = np.clip(idx, 0, None)
+    avail = (idx >= 0) & (ticks - t[safe] < round(config.max_age_lead_s * NS))
+    acc = lead.get("lead_accel_mps2")
+    if acc is None or not np.isfinite(np.asarray(acc, dtype=np.float64)).any():
+        ts = rel_s(t, int(t[0]))
+        acc_v = np.gradient(lead.f("lead_speed_mps"), ts) if len(t) > 1 else np.zeros(len(t))
+    else:
+        acc_v = np.nan_to_num(np.asarray(acc, dtype=np.float64))
+    nan = np.nan
+    return LeadState(
+        avail,
+        np.where(avail, lead.f("gap_m")[safe], nan),
+        np.where(avail, lead.f("lead_speed_mps")[safe], nan),
+        np.where(avail, acc_v[safe], nan),
+    )
+
+
+def lead_stop_distance(ls: LeadState, config: AuditConfig) -> F64:
+    """gap + v_L²/(2|a_L|) − g_min: room to stop behind a braking lead (NaN: not braking)."""
+    braking = ls.available & (ls.accel_mps2 < config.lead_brake_mps2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        room = ls.gap_m + ls.speed_mps**2 / (2 * np.abs(ls.accel_mps2)) - config.g_min_m
+    return np.where(braking, room, np.nan)
+
+
+def lead_indicator(ls: LeadState, u: F64, config: AuditConfig) -> F64:
+    """ρ_lead = clip(a_req / a_dec, 0, 1) (DESIGN §4)."""
+    room_brake = lead_stop_distance(ls, config)
+    braking = np.isfinite(room_brake)
+    slower = ls.available & ~braking & (ls.speed_mps < u)
+    room_slow = ls.gap_m - config.g_min_m
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a_brake = np.where(room_brake > 0, u**2 / (2 * room_brake), np.inf)
+        a_slow = np.where(room_slow > 0, (u - ls.speed_mps) ** 2 / (2 * room_slow), np.inf)
+    a_req = np.where(braking, a_brake, np.where(slower, a_slow, 0.0))
+    return np.clip(np.nan_to_num(a_req / config.a_dec_mps2, nan=0.0, posinf=1.0), 0.0, 1.0)
+
+
+def hold_bool(table: Table | None, column: str, ticks: I64) -> F64:
+    """A boolean state held from its latest sample (0 before the first)."""
+    if table is None:
+        return np.zeros(len(ticks))
+    idx = latest_index(table.t_ns, ticks)
+    vals = np.asarray(table[column], dtype=bool)
+    return np.where(idx >= 0, vals[np.clip(idx, 0, None)], False).astype(np.float64)
+
+
+def d_stop(u: F64, config: AuditConfig) -> F64:
+    """Stopping distance with latency: u·t_r + u²/(2·a_dec)."""
+    return u * config.t_r_s + u**2 / (2 * config.a_dec_mps2)

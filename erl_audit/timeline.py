@@ -1,0 +1,237 @@
+"""Build the per-tick timeline of monitor spec v1 from a DriveLog (DESIGN §3–§4, §8).
+
+:func:`compute` runs every step — ticks, belief, innovations, availability, r_pos, the
+semantic and interaction indicators, r_env, the EMA, τ, the gate and Theorem 1 — over whole
+arrays and returns the timeline as a :class:`~erl_audit.model.Table` plus what the later
+stages (metrics, findings, manifest) need to know about how it was computed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from erl_audit import monitor as m
+from erl_audit.config import AuditConfig
+from erl_audit.gate import POLICIES
+from erl_audit.model import EXTERNAL_SENSORS, DriveLog, StopBar, Table
+from erl_audit.result import (
+    AUTH_ECO,
+    AUTH_FALLBACK,
+    AUTH_MANUAL,
+    AUTH_UNKNOWN,
+    CONSTRAINT_LEAD,
+    CONSTRAINT_NONE,
+    CONSTRAINT_STOP_BAR,
+)
+
+F64 = npt.NDArray[np.float64]
+I64 = npt.NDArray[np.int64]
+
+
+@dataclass
+class Computed:
+    timeline: Table
+    belief: m.Belief
+    bounds: list[tuple[int, int]]
+    bars: list[StopBar | None]
+    groups: list[int | None]
+    premises: list[tuple[int | None, int | None]]
+    sensors: dict[str, m.SensorTrack]
+    semantic_available: bool
+    alignment: dict[str, float] = field(default_factory=dict)
+
+
+def _belief(log: DriveLog, config: AuditConfig) -> tuple[m.Belief, dict[str, float]]:
+    b = log.get("belief")
+    if b is not None:
+        return m.Belief(b.t_ns, m.position_of(b), "recorded"), {}
+    if log.frame == "1d":
+        return m.dead_reckon_1d(log, [int(log["odometry"].t_ns[0])]), {}
+    return m.aligned_odometry_2d(log, config)
+
+
+def compute(log: DriveLog, config: AuditConfig) -> Computed:
+    ticks = m.make_ticks(log, config)
+    n = len(ticks)
+    belief, alignment = _belief(log, config)
+    bars_all = log.stop_bars()
+    one_d = belief.dims == 1
+    s_hat = belief.at(ticks) if one_d else None
+    seg = m.approach_segments(s_hat, bars_all, config) if one_d else np.zeros(n, dtype=np.int64)
+    if not len(seg):
+        seg = np.zeros(n, dtype=np.int64)
+    bounds = m.segment_bounds(seg)
+    if belief.source == "dead_reckoned" and len(bounds) > 1:
+        # the anchor of a dead-reckoned belief resets per approach
+        belief = m.dead_reckon_1d(log, [int(ticks[a]) for a, _ in bounds])
+        s_hat = belief.at(ticks)
+    pos_hat = belief.at(ticks)
+    u = m.speed_at(log, belief, ticks)
+
+    # --- positional residual
+    sensors: dict[str, m.SensorTrack] = {}
+    ages = {"gnss": config.max_age_gnss_s, "lidar": config.max_age_lidar_s}
+    for name in EXTERNAL_SENSORS:
+        t = log.get(name)
+        if t is not None:
+            sensors[name] = m.innovations(name, t, belief, ticks, ages[name])
+    deltas = (
+        np.stack([sensors[k].delta_ticks for k in sensors], 1)
+        if sensors
+        else np.full((n, 0), np.nan)
+    )
+    r_pos = m.positional_residual(deltas, config)
+
+    # --- semantic indicator, per approach
+    spat = log.get("spat")
+    timing = np.zeros(n)
+    stale = np.zeros(n)
+    green_at_eta = np.zeros(n, dtype=bool)
+    phase = np.full(n, "unknown", dtype="<U7")
+    bars: list[StopBar | None] = []
+    groups: list[int | None] = []
+    premises: list[tuple[int | None, int | None]] = []
+    for k, (a, b) in enumerate(bounds):
+        bar = bars_all[k] if k < len(bars_all) else None
+        group = m.choose_group(spat, bar, config)
+        st = m.spat_state(
+            spat,
+            group,
+            ticks[a:b],
+            None if s_hat is None else s_hat[a:b],
+            u[a:b],
+            bar,
+            log.meta.plan if k == 0 else None,
+            int(ticks[a]),
+            log.start_ns,
+            config,
+        )
+        timing[a:b] = st.timing
+        stale[a:b] = st.stale
+        green_at_eta[a:b] = st.green_at_eta
+        phase[a:b] = st.phase
+        bars.append(bar)
+        groups.append(group)
+        premises.append((st.premise_start_ns, st.premise_end_ns))
+    contra = m.contradiction(log.get("perception"), phase, ticks)
+    s_sem = np.maximum(np.maximum(timing, stale), contra)
+
+    # --- interaction indicator
+    ls = m.lead_state(log.get("lead"), ticks, config)
+    rho_lead = m.lead_indicator(ls, u, config)
+    rho_pri = m.hold_bool(log.get("priority"), "active", ticks)
+    rho = np.maximum(rho_lead, rho_pri)
+
+    # --- residual, EMA, trust
+    scale = config.w_env * config.sigma_r_m
+    r_env = (s_sem + rho) * scale
+    r = r_pos + r_env
+    r_bar = m.ema(r, config.alpha)
+    r_bar_pos = m.ema(r_pos, config.alpha)
+    r_bar_sem = m.ema(s_sem * scale, config.alpha)
+    r_bar_int = m.ema(rho * scale, config.alpha)
+    tau = np.exp(-r_bar / config.sigma_r_m)
+    authority = POLICIES[config.gate_policy](tau, seg, config)
+
+    # --- Theorem 1
+    ahead = np.full(n, np.inf)
+    kind = np.full(n, CONSTRAINT_NONE, dtype=np.int8)
+    dist_to_go = np.full(n, np.nan)
+    if s_hat is not None:
+        for k, (a, b) in enumerate(bounds):
+            bar = bars[k]
+            if bar is None:
+                continue
+            togo = bar.s_m - s_hat[a:b]
+            dist_to_go[a:b] = togo
+            active = (togo > 0) & ~green_at_eta[a:b]
+            ahead[a:b] = np.where(active, togo, np.inf)
+            kind[a:b] = np.where(active, CONSTRAINT_STOP_BAR, CONSTRAINT_NONE)
+    room = m.lead_stop_distance(ls, config)
+    lead_nearer = np.isfinite(room) & (room < ahead)
+    ahead = np.where(lead_nearer, room, ahead)
+    kind = np.where(lead_nearer, CONSTRAINT_LEAD, kind).astype(np.int8)
+    has_c = np.isfinite(ahead)
+    margin = np.where(has_c, ahead - m.d_stop(u, config), np.nan)
+    with np.errstate(over="ignore"):
+        tau_adm = np.where(has_c, np.exp(-margin / config.sigma_r_m), np.nan)
+    admissible = ~has_c | (tau >= tau_adm)
+    d_obs = np.where(has_c, (s_hat if s_hat is not None else 0.0) + ahead, np.nan)
+    if s_hat is None:
+        d_obs = np.full(n, np.nan)
+
+    # --- recorded authority
+    rec = np.full(n, AUTH_UNKNOWN, dtype=np.int8)
+    ctrl = log.get("control")
+    if ctrl is not None:
+        idx = m.latest_index(ctrl.t_ns, ticks)
+        modes = ctrl["mode"][np.clip(idx, 0, None)]
+        code = np.select(
+            [modes == "eco", modes == "fallback"], [AUTH_ECO, AUTH_FALLBACK], AUTH_MANUAL
+        )
+        rec = np.where(idx >= 0, code, AUTH_UNKNOWN).astype(np.int8)
+
+    # --- truth
+    truth = log.get("truth")
+    if truth is not None and one_d == ("s_m" in truth):
+        tr = m.Belief(truth.t_ns, m.position_of(truth), "truth")
+        p_true = tr.at(ticks)
+        err = np.abs(p_true - pos_hat) if one_d else np.hypot(*(p_true - pos_hat).T)
+        s_true = p_true if one_d else np.full(n, np.nan)
+    else:
+        err = np.full(n, np.nan)
+        s_true = np.full(n, np.nan)
+
+    cols: dict[str, npt.ArrayLike] = {"t_ns": ticks, "approach": seg}
+    if one_d:
+        cols["s_hat_m"] = pos_hat
+    else:
+        cols["x_hat_m"] = pos_hat[:, 0]
+        cols["y_hat_m"] = pos_hat[:, 1]
+    nan = np.full(n, np.nan)
+    cols.update(
+        u_mps=u,
+        delta_gnss_m=sensors["gnss"].delta_ticks if "gnss" in sensors else nan,
+        delta_lidar_m=sensors["lidar"].delta_ticks if "lidar" in sensors else nan,
+        r_pos_m=r_pos,
+        s_timing=timing,
+        s_stale=stale,
+        s_contra=contra,
+        s_sem=s_sem,
+        rho_lead=rho_lead,
+        rho_priority=rho_pri,
+        rho=rho,
+        r_env_m=r_env,
+        r_m=r,
+        r_bar_m=r_bar,
+        r_bar_pos_m=r_bar_pos,
+        r_bar_sem_m=r_bar_sem,
+        r_bar_int_m=r_bar_int,
+        tau=tau,
+        bound_m=r_bar.copy(),  # σ_r·ln(1/τ) = r̄ exactly
+        d_obs_m=d_obs,
+        constraint=kind,
+        dist_to_go_m=dist_to_go,
+        margin_m=margin,
+        tau_adm=tau_adm,
+        admissible=admissible,
+        authority=np.where(authority, AUTH_ECO, AUTH_FALLBACK).astype(np.int8),
+        authority_recorded=rec,
+        phase=phase,
+        s_true_m=s_true,
+        error_m=err,
+    )
+    return Computed(
+        timeline=Table(cols),
+        belief=belief,
+        bounds=bounds,
+        bars=bars,
+        groups=groups,
+        premises=premises,
+        sensors=sensors,
+        semantic_available=spat is not None,
+        alignment=alignment,
+    )
