@@ -207,7 +207,7 @@ SCENARIOS: dict[str, Scenario] = {
 
 
 def default_seed(scenario_id: str) -> int:
-    """The fixed seed of a scenario: CRC-32 of its id (``"S1"`` → 2103059233 etc.)."""
+    """The fixed seed of a scenario: CRC-32 of its id (``"S1"`` → 2173770834)."""
     return zlib.crc32(scenario_id.encode("ascii"))
 
 
