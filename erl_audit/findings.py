@@ -414,9 +414,15 @@ def _bound_findings(
     t = tl.t_ns[a:b]
     dt_ns = round(config.dt_s * NS)
     out = []
+    hmi = (pl < al) & (pe > al)
+    # hazardously misleading matters where authority mattered: before the bar or under
+    # an active constraint; after the bar with nothing ahead it is reported as minor
+    togo = tl.f("dist_to_go_m")[a:b]
+    mattered = (tl["constraint"][a:b] != CONSTRAINT_NONE) | (togo > 0)
+    hmi_sev = "major" if bool(np.any(hmi & mattered)) else "minor"
     classes = (
         ("misleading", (pl < pe) & (pe <= al) & (pl < al), "minor"),
-        ("hazardously_misleading", (pl < al) & (pe > al), "major"),
+        ("hazardously_misleading", hmi, hmi_sev),
     )
     for name, flag, sev in classes:
         runs = intervals(flag, t, dt_ns, merge_gap_ns=NS)

@@ -76,13 +76,17 @@ def _window(t: I64, t0: int, t1: int) -> npt.NDArray[np.bool_]:
     return (t >= t0) & (t <= t1)
 
 
-def _phase_at(log: DriveLog, group: int | None, t_q: int) -> str:
+def _phase_at(log: DriveLog, group: int | None, t_q: int, config: AuditConfig) -> str:
+    """The signal phase at t_q per the latest SPaT message; "unknown" when that message is
+    stale (older than stale_after_s): a stream that stopped says nothing about later."""
     spat = log.get("spat")
     if spat is None:
         return "unknown"
     rows = spat if group is None else spat.take(spat["signal_group"] == group)
     i = int(np.searchsorted(rows.t_ns, t_q, side="right")) - 1
-    return str(rows["phase"][i]) if i >= 0 else "unknown"
+    if i < 0 or t_q - int(rows.t_ns[i]) > round(config.stale_after_s * NS):
+        return "unknown"
+    return str(rows["phase"][i])
 
 
 def _crossing_ns(t: I64, s: F64, bar: StopBar) -> int | None:
@@ -140,7 +144,7 @@ def drive_metrics(
     if bar is not None and np.isfinite(mo.s_m).all():
         pw = _window(mo.t_pos_ns, t0, t1)
         x = _crossing_ns(mo.t_pos_ns[pw], mo.s_m[pw], bar) if pw.any() else None
-        ran_red = x is not None and _phase_at(log, group, x) == "red"
+        ran_red = x is not None and _phase_at(log, group, x, config) == "red"
     return DriveMetrics(
         clearance_m=clearance,
         rest_s_m=rest_s,
@@ -184,11 +188,11 @@ def counterfactual_metrics(
     ran_red = False
     if bar is not None and bar.s_m > s_b and stop.rest_s_m > bar.s_m:
         x_cf = int(t_b + round(float(np.interp(bar.s_m, stop.s_m, stop.t_s)) * NS))
-        ran_red = _phase_at(log, group, x_cf) == "red"
+        ran_red = _phase_at(log, group, x_cf, config) == "red"
     elif bar is not None and s_b >= bar.s_m:
         pw = _window(mo.t_pos_ns, t0, t_b)
         x = _crossing_ns(mo.t_pos_ns[pw], mo.s_m[pw], bar) if pw.any() else None
-        ran_red = x is not None and _phase_at(log, group, x) == "red"
+        ran_red = x is not None and _phase_at(log, group, x, config) == "red"
     # counterfactual lead gap: the ego is behind its recorded position after t_b
     t_grid = np.concatenate([[t_b], t_b + np.round(stop.t_s * NS).astype(np.int64)[1:]])
     s_cf = np.concatenate([[s_b], stop.s_m[1:]])
