@@ -447,6 +447,8 @@ def simulate(
     cfg = config if config is not None else AuditConfig()
     p = PARAMS
     seed = default_seed(scenario_id) if seed is None else seed
+    if seed < 0:
+        raise InputError(f"The seed must be a non-negative integer, got {seed!r}.")
     noise = _draw_noise(seed, p)
     t0 = start_ns(scenario_id)
     drive = _drive(sc, p, None, cfg)

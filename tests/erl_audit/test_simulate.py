@@ -51,6 +51,8 @@ def test_unknown_scenario_and_variant() -> None:
         simulate("S10", "eco_only")
     with pytest.raises(InputError, match="Unknown variant 'gated'"):
         simulate("S0", "gated")
+    with pytest.raises(InputError, match="non-negative integer, got -1"):
+        simulate("S0", "eco_only", seed=-1)
 
 
 def test_determinism_and_seed() -> None:
