@@ -415,3 +415,55 @@ def test_view_serves_the_web_viewer_on_loopback_and_stops(
     assert not handle.running and code is not None
     assert not _port_open(url.port)
     assert not (home / ".config" / "rerun").exists()  # analytics went to a temp dir
+
+
+def _check_against_result(path: Path, result: AuditResult) -> None:
+    temporal, _ = _read(path)
+    tl = result.timeline
+    for entity, column in TICK_ENTITIES.items():
+        e = temporal[entity]
+        assert len(e) == len(tl), entity
+        np.testing.assert_array_equal(e.times, tl.t_ns, err_msg=entity)
+        np.testing.assert_array_equal(e.rel, tl.t_ns - result.log.start_ns, err_msg=entity)
+        np.testing.assert_array_equal(
+            e.scalars(), np.asarray(tl[column], dtype=np.float64), err_msg=entity
+        )
+    onsets = sorted(
+        (f.t_start_ns, rerun_log.LEVEL_OF_SEVERITY[f.severity]) for f in result.findings
+    )
+    f = temporal["audit/findings"]
+    np.testing.assert_array_equal(f.times, [t for t, _ in onsets])
+    assert sorted(zip(f.times.tolist(), [r[0] for r in f.rows("TextLog:level")], strict=True)) == (
+        onsets
+    )
+    for name in ("belief", "gnss", "truth"):
+        table = result.log[name]
+        valid = table.get("valid")
+        n = int(np.count_nonzero(valid)) if valid is not None else len(table)
+        assert len(temporal[f"world/position/{name}"]) == n
+
+
+def test_simulated_scenario_through_the_real_audit(tmp_path: Path) -> None:
+    simulate = pytest.importorskip("erl_audit.simulate").simulate
+    audit = pytest.importorskip("erl_audit.audit").audit
+    result = audit(simulate("S3", "eco_only"))
+    assert len(result.findings) >= 2
+    path = rerun_log.write_rrd(result, tmp_path / "S3" / "audit.rrd")
+    (rec,) = RrdReader(path).recordings()
+    assert rec.recording_id == result.log.meta.log_id
+    _check_against_result(path, result)
+
+
+SAMPLE_LOGS = sorted((Path(__file__).parents[2] / "sample_logs").glob("*.mcap"))[:2]
+
+
+@pytest.mark.parametrize("sample", SAMPLE_LOGS, ids=[p.stem for p in SAMPLE_LOGS])
+def test_committed_sample_log(sample: Path, tmp_path: Path) -> None:
+    readers = pytest.importorskip("readers")
+    open_log = getattr(readers, "open_log", None)
+    if open_log is None:
+        pytest.skip("readers.open_log does not exist yet")
+    audit = pytest.importorskip("erl_audit.audit").audit
+    result = audit(open_log(sample))
+    path = rerun_log.write_rrd(result, tmp_path / "audit.rrd")
+    _check_against_result(path, result)
