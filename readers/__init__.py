@@ -1,0 +1,150 @@
+"""Everything that turns a file into an erl_audit :class:`~erl_audit.model.DriveLog`.
+
+:func:`open_log` picks a reader from the path through :data:`READERS`, a mapping from a key
+(a file suffix such as ``".mcap"``, or a name such as ``"csv-dir"``) to a reader callable
+``(Path) -> DriveLog``; each key has a detector ``(Path) -> bool`` (for a suffix key, by
+default: a file with that suffix). Detectors are asked newest registration first, so a
+later, more specific reader (a foreign CSV layout, say) is preferred to a generic one.
+:func:`find_logs` lists every log below a folder for the fleet runner.
+
+Extending: a module in this package registers itself at import, with
+:func:`register_reader` (a new kind of file or folder) or
+``readers._mcap_io.register_decoder_factory`` (a new MCAP message encoding: ROS 2,
+foxglove, ODE SPaT; the one MCAP reader then decodes it). :func:`open_log` and
+:func:`find_logs` import every public module of the package once, on first use.
+
+Names with a leading underscore are private to the package.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import pkgutil
+from collections.abc import Callable
+from pathlib import Path
+
+from erl_audit.errors import InputError
+from erl_audit.model import DriveLog
+from readers import native_csv, native_mcap
+
+__all__ = ["READERS", "Detector", "Reader", "find_logs", "open_log", "register_reader"]
+
+Reader = Callable[[Path], DriveLog]
+Detector = Callable[[Path], bool]
+
+#: Reader callables by key; later entries are tried first. Tests may patch it.
+READERS: dict[str, Reader] = {}
+_DETECTORS: dict[str, Detector] = {}
+_plugins_loaded = False
+
+
+def _suffix_detector(suffix: str) -> Detector:
+    low = suffix.lower()
+
+    def detect(path: Path) -> bool:
+        return path.suffix.lower() == low and path.is_file()
+
+    return detect
+
+
+def register_reader(key: str, fn: Reader, detect: Detector | None = None) -> None:
+    """Register ``fn`` under ``key``; re-registering a key replaces it and makes it newest.
+
+    A key that starts with a dot is a file suffix and needs no ``detect``; any other key
+    must come with one.
+    """
+    if detect is None:
+        if not key.startswith("."):
+            raise ValueError(f"reader key {key!r} is not a file suffix, so it needs detect=")
+        detect = _suffix_detector(key)
+    READERS.pop(key, None)
+    READERS[key] = fn
+    _DETECTORS[key] = detect
+
+
+def _load_plugins() -> None:
+    global _plugins_loaded
+    if _plugins_loaded:
+        return
+    _plugins_loaded = True
+    for info in pkgutil.iter_modules(__path__):
+        if not info.name.startswith("_"):
+            importlib.import_module(f"{__name__}.{info.name}")
+
+
+def _pick(path: Path) -> str | None:
+    for key in reversed(list(READERS)):
+        detect = _DETECTORS.get(key)
+        if detect is None:  # patched into READERS directly
+            if not key.startswith("."):
+                continue
+            detect = _suffix_detector(key)
+        if detect(path):
+            return key
+    return None
+
+
+def reader_for(path: str | os.PathLike[str]) -> str | None:
+    """The registry key that would read ``path``, or None."""
+    _load_plugins()
+    return _pick(Path(path))
+
+
+def open_log(path: str | os.PathLike[str]) -> DriveLog:
+    """Read the log at ``path`` (a file or a CSV log folder) with the reader its kind needs.
+
+    Raises InputError, with one sentence, for a missing path, an empty file, a file that is
+    not what its name says, or a folder that is not a log.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise InputError(f"Log {str(p)!r} does not exist.")
+    if p.is_file() and p.stat().st_size == 0:
+        raise InputError(f"Log file {str(p)!r} is empty (0 bytes).")
+    _load_plugins()
+    key = _pick(p)
+    if key is None:
+        if p.is_dir():
+            raise InputError(
+                f"Folder {str(p)!r} is not a CSV log: it holds no {native_csv.METADATA_FILE} "
+                "and no <channel>.csv file (odometry.csv, belief.csv, gnss.csv, ...)."
+            )
+        known = ", ".join(k for k in READERS if k.startswith(".")) or "none"
+        raise InputError(
+            f"File {str(p)!r} is not a log erl-audit can read (known file kinds: {known}; "
+            "or a CSV log folder)."
+        )
+    return READERS[key](p)
+
+
+def find_logs(folder: str | os.PathLike[str]) -> list[Path]:
+    """Every log below ``folder`` (MCAP files, CSV log folders, ...), sorted.
+
+    A folder that is itself a log is not searched further; hidden folders are skipped.
+    """
+    root = Path(folder)
+    if not root.is_dir():
+        raise InputError(f"Folder {str(root)!r} does not exist or is not a folder.")
+    _load_plugins()
+    if _pick(root) is not None:
+        return [root]
+    found: list[Path] = []
+    for dirpath, dirnames, filenames in os.walk(root):
+        here = Path(dirpath)
+        keep = []
+        for d in sorted(dirnames):
+            if d.startswith("."):
+                continue
+            sub = here / d
+            if _pick(sub) is not None:
+                found.append(sub)
+            else:
+                keep.append(d)
+        dirnames[:] = keep
+        found.extend(here / f for f in filenames if _pick(here / f) is not None)
+    return sorted(found)
+
+
+register_reader(".mcap", native_mcap.read_mcap)
+register_reader("csv-dir", native_csv.read_csv, detect=native_csv.is_csv_log)

@@ -1,0 +1,795 @@
+"""Package-internal MCAP engine: one streaming pass over the records, with salvage.
+
+The file is memory-mapped and its records are walked once, in file order. Chunks are
+decompressed (zstd, lz4 or none) and their CRC checked; the messages inside are sliced out
+with ``struct`` and handed, per MCAP channel and in batches, to a decode callable that a
+:data:`DecoderFactory` returned for that channel (STYLE.md §7: the factory is asked once
+per channel id, the answer is cached; ``None`` means "not needed": those messages are only
+counted, never sliced or decoded).
+
+Damage (DESIGN §7): a chunk whose CRC fails, that does not decompress, or whose records do
+not parse is skipped and the rest of the file read; a record that runs past the end of the
+file is a truncation; when the record framing is lost mid-file the scan resynchronises on
+the next chunk header it can verify. Each loss becomes a ``QualityIssue(kind="corruption",
+severity="major")`` with the bytes lost, the time range around it and, when the file's
+message indexes or statistics say so, the messages lost. The summary section is never
+needed (a file without one is simply streamed); it is only used to resolve channels whose
+definition sat in a lost chunk and to count losses.
+
+Catching is narrow: the exceptions a damaged byte can raise here (``struct.error``,
+``ValueError``, ``IndexError``, ``zstandard.ZstdError``, lz4's ``RuntimeError``,
+``OverflowError``, ``MemoryError`` on a garbage size) are caught per record or chunk.
+Nothing in a log executes: no eval, no pickle.
+
+Cost of the integrity checks (STYLE.md §9): the chunk CRC (zlib.crc32 of the
+decompressed records) and the data-section CRC (one crc32 over the data section) are a few
+per cent of the read time on JSON logs; they are always on.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import mmap
+import struct
+import zlib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import zstandard
+
+from erl_audit.errors import InputError
+from erl_audit.model import CHANNELS, NO_TIME, QualityIssue
+
+MAGIC = b"\x89MCAP0\r\n"
+
+OP_HEADER = 0x01
+OP_FOOTER = 0x02
+OP_SCHEMA = 0x03
+OP_CHANNEL = 0x04
+OP_MESSAGE = 0x05
+OP_CHUNK = 0x06
+OP_MESSAGE_INDEX = 0x07
+OP_CHUNK_INDEX = 0x08
+OP_ATTACHMENT = 0x09
+OP_ATTACHMENT_INDEX = 0x0A
+OP_STATISTICS = 0x0B
+OP_METADATA = 0x0C
+OP_METADATA_INDEX = 0x0D
+OP_SUMMARY_OFFSET = 0x0E
+OP_DATA_END = 0x0F
+_KNOWN_OPS = frozenset(range(0x01, 0x10))
+
+_REC = struct.Struct("<BQ")  # opcode, record length
+_MSG_FULL = struct.Struct("<BQH4xQ")  # opcode, length, channel id, (sequence), log time
+_MSG = struct.Struct("<H4xQ")
+_U16 = struct.Struct("<H")
+_U32 = struct.Struct("<I")
+_U64 = struct.Struct("<Q")
+_CHUNK_HEAD = struct.Struct("<QQQI")  # start, end, uncompressed size, uncompressed crc
+_STATS = struct.Struct("<QHIIIIQQ")
+_CHAN_COUNT = struct.Struct("<HQ")
+
+#: Messages held per channel before they are decoded into columns (bounds memory).
+BATCH = 65_536
+#: Largest chunk this reader will decompress (a garbage size must not allocate gigabytes).
+MAX_CHUNK_BYTES = 1 << 31
+_INT64_MAX = int(np.iinfo(np.int64).max)
+
+#: What a damaged byte can raise while parsing or decompressing; caught per record/chunk.
+_DAMAGE: tuple[type[BaseException], ...] = (
+    struct.error,
+    ValueError,
+    IndexError,
+    OverflowError,
+    MemoryError,
+    RuntimeError,  # lz4.frame errors
+    zstandard.ZstdError,
+)
+#: What a decoder may raise on a payload it cannot read (the batch is then retried per message).
+DECODE_ERRORS: tuple[type[BaseException], ...] = (
+    ValueError,
+    TypeError,
+    KeyError,
+    IndexError,
+    AttributeError,
+    OverflowError,
+    struct.error,
+)
+
+Columns = dict[str, npt.NDArray[Any]]
+I64 = npt.NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class McapSchema:
+    id: int
+    name: str
+    encoding: str
+    data: bytes
+
+
+@dataclass(frozen=True)
+class McapChannel:
+    """An MCAP channel as a decoder factory sees it."""
+
+    id: int
+    topic: str
+    message_encoding: str
+    metadata: Mapping[str, str]
+    schema: McapSchema | None
+
+
+#: Batch decode: the raw payloads of one MCAP channel and their log times (int64 ns) ->
+#: columns of one DriveLog channel, ``t_ns`` included (one row per message, or several:
+#: SPaT explodes its movements). Raise one of :data:`DECODE_ERRORS` on a bad payload.
+BatchDecode = Callable[[list[bytes], I64], Columns]
+
+
+@dataclass(frozen=True)
+class ChannelDecoder:
+    """What a factory returns for a channel it can read."""
+
+    channel: str  # the DriveLog channel (a key of erl_audit.model.CHANNELS)
+    decode: BatchDecode
+    name: str = ""  # e.g. "erl_audit json", for the manifest
+
+
+DecoderFactory = Callable[[McapChannel], ChannelDecoder | None]
+
+#: Factories asked in order; the first that returns a decoder wins.
+DECODER_FACTORIES: list[DecoderFactory] = []
+
+
+def register_decoder_factory(factory: DecoderFactory, *, first: bool = False) -> None:
+    """Add a factory (ROS 2, foxglove, ODE SPaT...) to every MCAP read; idempotent."""
+    if factory in DECODER_FACTORIES:
+        return
+    if first:
+        DECODER_FACTORIES.insert(0, factory)
+    else:
+        DECODER_FACTORIES.append(factory)
+
+
+class _Damage(Exception):
+    """A structural problem found while parsing (kept inside this module)."""
+
+
+_CATCH: tuple[type[BaseException], ...] = (*_DAMAGE, _Damage)
+
+
+@dataclass
+class _Loss:
+    kind: str  # chunk | truncated | unreadable | record | data_crc | no_footer
+    offset: int
+    nbytes: int
+    reason: str
+    t_start: int | None = None
+    t_end: int | None = None
+    messages: int | None = None  # messages known lost (message index), when known
+    severity: str = "major"
+
+
+@dataclass
+class McapContent:
+    """What one pass over an MCAP file produced."""
+
+    columns: dict[str, Columns]
+    channel_map: dict[str, str]
+    metadata: dict[str, dict[str, str]]
+    quality: list[QualityIssue]
+    undecoded: dict[str, int]
+    salvage: dict[str, object]
+    sha256: str
+    profile: str = ""
+    library: str = ""
+    decoders: dict[str, str] = field(default_factory=dict)
+
+
+def _read_str(buf: bytes | memoryview, p: int) -> tuple[str, int]:
+    (n,) = _U32.unpack_from(buf, p)
+    p += 4
+    raw = bytes(buf[p : p + n])
+    if len(raw) != n:
+        raise _Damage("a string runs past the end of its record")
+    return raw.decode("utf-8"), p + n
+
+
+def _read_map(buf: bytes | memoryview, p: int) -> tuple[dict[str, str], int]:
+    (n,) = _U32.unpack_from(buf, p)
+    p += 4
+    end = p + n
+    if end > len(buf):
+        raise _Damage("a map runs past the end of its record")
+    out: dict[str, str] = {}
+    while p < end:
+        k, p = _read_str(buf, p)
+        v, p = _read_str(buf, p)
+        out[k] = v
+    return out, end
+
+
+def _fill(kind: str, n: int) -> npt.NDArray[Any]:
+    if kind == "float":
+        return np.full(n, np.nan)
+    if kind == "time":
+        return np.full(n, NO_TIME, dtype=np.int64)
+    if kind == "int":
+        return np.full(n, -1, dtype=np.int64)
+    if kind == "bool":
+        return np.zeros(n, dtype=bool)
+    return np.full(n, "", dtype=np.str_)
+
+
+def _concat(channel: str, parts: list[Columns]) -> Columns:
+    """Join decoded batches; a column missing from some batches is filled ("not given")."""
+    if len(parts) == 1:
+        return parts[0]
+    spec = CHANNELS[channel]
+    names: list[str] = []
+    for part in parts:
+        names.extend(k for k in part if k not in names)
+    out: Columns = {}
+    for name in names:
+        col = spec.column(name)
+        kind = "time" if name == "t_ns" else (col.kind if col is not None else "float")
+        pieces = [part[name] if name in part else _fill(kind, len(part["t_ns"])) for part in parts]
+        out[name] = np.concatenate(pieces)
+    return out
+
+
+class _Scan:
+    """State of one pass over a memory-mapped MCAP file."""
+
+    def __init__(self, mm: mmap.mmap | bytes, factories: list[DecoderFactory]) -> None:
+        self.mm = mm
+        self.size = len(mm)
+        self.factories = factories
+        self.schemas: dict[int, McapSchema] = {}
+        self.channels: dict[int, McapChannel] = {}
+        self.decoders: dict[int, ChannelDecoder] = {}
+        self.pend: dict[int, tuple[list[bytes], list[int]]] = {}
+        self.parts: dict[int, list[Columns]] = {}
+        self.skipped: dict[int, int] = {}  # channel id -> messages counted, not decoded
+        self.orphans: dict[int, tuple[list[bytes], list[int]]] = {}
+        self.undecodable: dict[int, int] = {}  # messages a decoder rejected
+        self.msg_count: dict[int, int] = {}  # messages handed to a decoder, per channel id
+        self.metadata: dict[str, dict[str, str]] = {}
+        self.losses: list[_Loss] = []
+        self.stats_count: int | None = None
+        self.profile = ""
+        self.library = ""
+        self.footer = False
+        self.data_end = False
+        self.last_good_t: int | None = None
+        self.chunks_ok = 0
+        self._open_loss: _Loss | None = None  # a skipped chunk awaiting its message indexes
+        self._loss_waiting_t_end: list[_Loss] = []
+        self._zstd = zstandard.ZstdDecompressor()
+
+    # ------------------------------------------------------------------ channels
+    def _schema(self, body: bytes | memoryview) -> None:
+        (sid,) = _U16.unpack_from(body, 0)
+        name, p = _read_str(body, 2)
+        enc, p = _read_str(body, p)
+        (n,) = _U32.unpack_from(body, p)
+        data = bytes(body[p + 4 : p + 4 + n])
+        if len(data) != n:
+            raise _Damage("a schema runs past the end of its record")
+        if sid not in self.schemas:
+            self.schemas[sid] = McapSchema(sid, name, enc, data)
+
+    def _channel(self, body: bytes | memoryview) -> None:
+        (cid, sid) = struct.unpack_from("<HH", body, 0)
+        topic, p = _read_str(body, 4)
+        enc, p = _read_str(body, p)
+        meta, _ = _read_map(body, p)
+        if cid in self.channels:
+            return
+        if sid != 0 and sid not in self.schemas:
+            return  # its schema is not known (yet): a later copy (summary) may resolve it
+        ch = McapChannel(cid, topic, enc, meta, self.schemas.get(sid))
+        self.channels[cid] = ch
+        decoder = None
+        for factory in self.factories:
+            decoder = factory(ch)
+            if decoder is not None:
+                break
+        waiting = self.orphans.pop(cid, None)
+        if decoder is None:
+            self.skipped[cid] = len(waiting[1]) if waiting else 0
+            return
+        self.decoders[cid] = decoder
+        self.pend[cid] = waiting if waiting else ([], [])
+        self.parts[cid] = []
+
+    def _other_message(self, cid: int, data: bytes | memoryview, a: int, b: int, t: int) -> None:
+        if cid in self.skipped:
+            self.skipped[cid] += 1
+            return
+        orphan = self.orphans.get(cid)
+        if orphan is None:
+            orphan = self.orphans[cid] = ([], [])
+        orphan[0].append(bytes(data[a:b]))
+        orphan[1].append(t)
+
+    # ------------------------------------------------------------------ messages
+    def _scan_records(self, data: bytes) -> None:
+        """Walk the records of a decompressed chunk (or an unchunked data section)."""
+        n = len(data)
+        off = 0
+        full = _MSG_FULL.unpack_from
+        rec = _REC.unpack_from
+        pend_get = self.pend.get
+        while off < n:
+            if off + 23 <= n:
+                op, ln, cid, lt = full(data, off)
+            else:
+                op, ln = rec(data, off)
+                cid = lt = 0
+            nxt = off + 9 + ln
+            if nxt > n:
+                raise _Damage("a record runs past the end of its chunk")
+            if op == OP_MESSAGE:
+                p = pend_get(cid)
+                if p is not None:
+                    p[0].append(data[off + 31 : nxt])
+                    p[1].append(lt)
+                else:
+                    self._other_message(cid, data, off + 31, nxt, lt)
+            elif op == OP_CHANNEL:
+                self._channel(data[off + 9 : nxt])
+            elif op == OP_SCHEMA:
+                self._schema(data[off + 9 : nxt])
+            off = nxt
+
+    def _flush(self, cid: int) -> None:
+        payloads, times = self.pend[cid]
+        if not times:
+            return
+        self.pend[cid] = ([], [])
+        decoder = self.decoders[cid]
+        self.msg_count[cid] = self.msg_count.get(cid, 0) + len(times)
+        t = np.array(
+            [min(x, _INT64_MAX) for x in times] if max(times) > _INT64_MAX else times,
+            dtype=np.int64,
+        )
+        cols: Columns | None
+        try:
+            cols = decoder.decode(payloads, t)
+        except DECODE_ERRORS:
+            cols = self._decode_each(cid, decoder, payloads, t)
+        if cols is not None and len(cols.get("t_ns", ())):
+            self.parts[cid].append(cols)
+
+    def _decode_each(
+        self, cid: int, decoder: ChannelDecoder, payloads: list[bytes], t: I64
+    ) -> Columns | None:
+        good: list[Columns] = []
+        bad = 0
+        for i, payload in enumerate(payloads):
+            try:
+                good.append(decoder.decode([payload], t[i : i + 1]))
+            except DECODE_ERRORS:
+                bad += 1
+        self.undecodable[cid] = self.undecodable.get(cid, 0) + bad
+        return _concat(decoder.channel, good) if good else None
+
+    def _flush_full(self) -> None:
+        for cid, (_, times) in self.pend.items():
+            if len(times) >= BATCH:
+                self._flush(cid)
+
+    # ------------------------------------------------------------------ chunks
+    def _chunk(self, body: memoryview, off: int, rec_len: int) -> None:
+        start, end, usize, crc = _CHUNK_HEAD.unpack_from(body, 0)
+        comp, p = _read_str(body, 28)
+        (rlen,) = _U64.unpack_from(body, p)
+        recs = body[p + 8 : p + 8 + rlen]
+        plausible = start <= end <= _INT64_MAX
+        if len(recs) != rlen:
+            raise _Damage("the chunk's records run past the end of the chunk")
+        if usize > MAX_CHUNK_BYTES:
+            raise _Damage(f"the chunk claims {usize} uncompressed bytes")
+        try:
+            if comp == "zstd":
+                data = self._zstd.decompress(recs, max_output_size=usize)
+            elif comp == "lz4":
+                import lz4.frame
+
+                data = lz4.frame.decompress(bytes(recs))
+            elif comp == "":
+                data = bytes(recs)
+            else:
+                raise _Damage(f"unknown chunk compression {comp!r}")
+            if len(data) != usize:
+                raise _Damage("the chunk decompresses to the wrong size")
+            if crc != 0 and zlib.crc32(data) != crc:
+                raise _Damage("the chunk failed its CRC check")
+            self._scan_records(data)
+        except _CATCH as err:
+            reason = (
+                str(err)
+                if isinstance(err, _Damage)
+                else f"the chunk is corrupt ({type(err).__name__})"
+            )
+            loss = _Loss(
+                "chunk",
+                off,
+                9 + rec_len,
+                reason,
+                t_start=start if plausible else None,
+                t_end=end if plausible else None,
+            )
+            self._add_loss(loss)
+            self._open_loss = loss
+            return
+        self.chunks_ok += 1
+        if plausible:
+            self._good_time(end)
+        self._flush_full()
+
+    def _good_time(self, t: int) -> None:
+        for loss in self._loss_waiting_t_end:
+            if loss.t_end is None or loss.t_end > t:
+                loss.t_end = t
+        self._loss_waiting_t_end.clear()
+        self.last_good_t = t if self.last_good_t is None else max(self.last_good_t, t)
+
+    def _add_loss(self, loss: _Loss) -> None:
+        # the chunk header's time range is not CRC-checked: keep it only when consistent
+        lo = self.last_good_t
+        if loss.t_start is None or (lo is not None and loss.t_start < lo):
+            loss.t_start = lo
+        if loss.kind in ("chunk", "unreadable"):
+            self._loss_waiting_t_end.append(loss)
+        self.losses.append(loss)
+
+    # ------------------------------------------------------------------ top level
+    def _resync(self, start: int) -> int | None:
+        """The offset of the next verifiable chunk record at or after ``start``, if any."""
+        best: int | None = None
+        mm = self.mm
+        for pat in (b"\x04\x00\x00\x00zstd", b"\x03\x00\x00\x00lz4"):
+            clen = len(pat) - 4
+            pos = mm.find(pat, start + 37)
+            while pos != -1 and (best is None or pos - 37 < best):
+                q = pos - 37
+                if mm[q] == OP_CHUNK:
+                    (length,) = _U64.unpack_from(mm, q + 1)
+                    rpos = pos + len(pat)
+                    if q + 9 + length <= self.size and rpos + 8 <= self.size:
+                        (rlen,) = _U64.unpack_from(mm, rpos)
+                        if length == 32 + clen + 8 + rlen:
+                            best = q
+                            break
+                pos = mm.find(pat, pos + 1)
+        return best
+
+    def run(self) -> None:
+        mm = self.mm
+        size = self.size
+        if size < 8 or mm[:8] != MAGIC:
+            raise _NotMcap
+        view = memoryview(mm)
+        off = 8
+        try:
+            while off < size:
+                if off + 9 > size:
+                    self._add_loss(
+                        _Loss("truncated", off, size - off, "the file ends inside a record")
+                    )
+                    break
+                op, length = _REC.unpack_from(mm, off)
+                end = off + 9 + length
+                if end > size or (op not in _KNOWN_OPS and op < 0x80):
+                    nxt = self._resync(off + 1)
+                    if nxt is None:
+                        why = (
+                            "the file ends inside a record"
+                            if end > size and op in _KNOWN_OPS
+                            else "the record structure is corrupt up to the end of the file"
+                        )
+                        self._add_loss(_Loss("truncated", off, size - off, why))
+                        break
+                    self._add_loss(
+                        _Loss(
+                            "unreadable",
+                            off,
+                            nxt - off,
+                            "the record structure is corrupt up to the next chunk",
+                        )
+                    )
+                    off = nxt
+                    continue
+                if op != OP_MESSAGE_INDEX:
+                    self._open_loss = None
+                body = view[off + 9 : end]
+                try:
+                    self._record(op, body, off, length)
+                except _CATCH as err:
+                    reason = str(err) if isinstance(err, _Damage) else type(err).__name__
+                    self._add_loss(
+                        _Loss(
+                            "record",
+                            off,
+                            9 + length,
+                            f"a record is corrupt ({reason})",
+                            severity="minor",
+                        )
+                    )
+                finally:
+                    body.release()
+                if op == OP_FOOTER:
+                    self.footer = True
+                    break
+                off = end
+        finally:
+            view.release()
+        if not self.footer and not any(x.kind == "truncated" for x in self.losses):
+            if self.data_end:
+                self.losses.append(
+                    _Loss(
+                        "no_footer",
+                        size,
+                        0,
+                        "the file ends after its data section without a summary or footer",
+                        severity="minor",
+                    )
+                )
+            else:
+                self._add_loss(
+                    _Loss(
+                        "no_footer",
+                        size,
+                        0,
+                        "the file ends without a data-end record or footer "
+                        "(the recording may have been cut)",
+                    )
+                )
+        for cid in list(self.pend):
+            self._flush(cid)
+
+    def _record(self, op: int, body: memoryview, off: int, length: int) -> None:
+        if op == OP_CHUNK:
+            self._chunk(body, off, length)
+        elif op == OP_MESSAGE_INDEX:
+            if self._open_loss is not None:
+                (n,) = _U32.unpack_from(body, 2)
+                loss = self._open_loss
+                loss.messages = (loss.messages or 0) + n // 16
+        elif op == OP_MESSAGE:
+            cid, lt = _MSG.unpack_from(body, 0)
+            data = bytes(body)
+            pending = self.pend.get(cid)
+            if pending is not None:
+                pending[0].append(data[22:])
+                pending[1].append(lt)
+            else:
+                self._other_message(cid, data, 22, len(data), lt)
+            self._good_time(min(lt, _INT64_MAX))
+        elif op == OP_SCHEMA:
+            self._schema(body)
+        elif op == OP_CHANNEL:
+            self._channel(body)
+        elif op == OP_METADATA:
+            name, pos = _read_str(body, 0)
+            meta, _ = _read_map(body, pos)
+            self.metadata[name] = meta
+        elif op == OP_HEADER:
+            self.profile, pos = _read_str(body, 0)
+            self.library, _ = _read_str(body, pos)
+        elif op == OP_STATISTICS:
+            fields = _STATS.unpack_from(body, 0)
+            self.stats_count = int(fields[0])
+        elif op == OP_DATA_END:
+            self.data_end = True
+            (crc,) = _U32.unpack_from(body, 0)
+            if crc != 0 and zlib.crc32(self.mm[:off]) != crc and not self.losses:
+                self.losses.append(
+                    _Loss(
+                        "data_crc",
+                        off,
+                        0,
+                        "the data section failed its CRC check although every chunk passed its own "
+                        "(damage outside the message data, e.g. in an index)",
+                        severity="minor",
+                    )
+                )
+        # footer, indexes, attachments, summary offsets: nothing to read for the audit
+
+
+class _NotMcap(Exception):
+    pass
+
+
+def _sha256(mm: mmap.mmap | bytes) -> str:
+    return hashlib.sha256(mm).hexdigest()
+
+
+def read_mcap_content(path: Path, factories: list[DecoderFactory] | None = None) -> McapContent:
+    """One pass over ``path``; raises InputError when nothing in it can be used."""
+    name = str(path)
+    try:
+        size = path.stat().st_size
+    except OSError as err:
+        raise InputError(f"MCAP file {name!r} cannot be opened ({err.strerror}).") from None
+    if size == 0:
+        raise InputError(f"MCAP file {name!r} is empty (0 bytes).")
+    try:
+        with path.open("rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+            scan = _Scan(mm, list(DECODER_FACTORIES if factories is None else factories))
+            try:
+                scan.run()
+            except _NotMcap:
+                raise InputError(
+                    f"File {name!r} is not an MCAP file (it does not start with the MCAP magic bytes)."
+                ) from None
+            sha = _sha256(mm)
+    except OSError as err:
+        raise InputError(f"MCAP file {name!r} cannot be read ({err.strerror}).") from None
+    return _assemble(scan, name, sha)
+
+
+def _assemble(scan: _Scan, name: str, sha: str) -> McapContent:
+    recovered_ids = {cid: scan.msg_count.get(cid, 0) for cid in scan.parts}
+    n_msgs = _messages_recovered(scan)
+    by_channel: dict[str, list[int]] = {}
+    for cid, dec in scan.decoders.items():
+        if scan.parts[cid]:
+            by_channel.setdefault(dec.channel, []).append(cid)
+    quality: list[QualityIssue] = []
+    columns: dict[str, Columns] = {}
+    channel_map: dict[str, str] = {}
+    decoders: dict[str, str] = {}
+    for channel, cids in by_channel.items():
+        cids.sort(key=lambda c: (-recovered_ids[c], c))
+        keep = cids[0]
+        cols = _concat(channel, scan.parts[keep])
+        t = cols["t_ns"]
+        if len(t) > 1 and bool(np.any(t[1:] < t[:-1])):
+            order = np.argsort(t, kind="stable")  # file order is not log-time order in MCAP
+            cols = {k: v[order] for k, v in cols.items()}
+        columns[channel] = cols
+        channel_map[channel] = scan.channels[keep].topic
+        decoders[channel] = scan.decoders[keep].name
+        for other in cids[1:]:
+            quality.append(
+                QualityIssue(
+                    channel,
+                    "skipped",
+                    recovered_ids[other],
+                    f"topic {scan.channels[other].topic!r} also feeds channel {channel!r}; "
+                    f"kept {channel_map[channel]!r}, ignored {recovered_ids[other]} message(s)",
+                    severity="info",
+                )
+            )
+    for cid, bad in scan.undecodable.items():
+        if bad:
+            dec = scan.decoders[cid]
+            quality.append(
+                QualityIssue(
+                    dec.channel,
+                    "skipped",
+                    bad,
+                    f"{bad} message(s) on {scan.channels[cid].topic!r} could not be decoded and were skipped",
+                    severity="major" if not scan.parts[cid] else "minor",
+                )
+            )
+    undecoded = {scan.channels[c].topic: n for c, n in sorted(scan.skipped.items())}
+    orphaned = sum(len(t) for _, t in scan.orphans.values())
+    salvage = _salvage_summary(scan, n_msgs, orphaned)
+    quality.extend(_loss_issues(scan, n_msgs, orphaned))
+    if not columns:
+        if scan.losses and n_msgs == 0:
+            raise InputError(
+                f"MCAP file {name!r} is damaged beyond use: no message could be recovered "
+                f"({scan.losses[0].reason})."
+            )
+        topics = (
+            ", ".join(
+                f"{ch.topic} ({ch.schema.name if ch.schema else 'no schema'})"
+                for ch in scan.channels.values()
+            )
+            or "none"
+        )
+        raise InputError(
+            f"MCAP file {name!r} has no channel erl-audit can decode (channels: {topics}); "
+            "give a mapping for its topics."
+        )
+    return McapContent(
+        columns=columns,
+        channel_map=channel_map,
+        metadata=scan.metadata,
+        quality=quality,
+        undecoded=undecoded,
+        salvage=salvage,
+        sha256=sha,
+        profile=scan.profile,
+        library=scan.library,
+        decoders=decoders,
+    )
+
+
+def _messages_recovered(scan: _Scan) -> int:
+    """Messages read intact: decoded (or rejected by their decoder) plus counted-only ones."""
+    return sum(scan.msg_count.values()) + sum(scan.skipped.values())
+
+
+def _salvage_summary(scan: _Scan, recovered: int, orphaned: int) -> dict[str, object]:
+    serious = [x for x in scan.losses if x.severity == "major"]
+    known = [x.messages for x in serious if x.messages is not None]
+    lost: int | None
+    if scan.stats_count is not None:
+        lost = max(scan.stats_count - recovered, 0)
+    elif serious and len(known) == len(serious):
+        lost = sum(known)
+    else:
+        lost = None if serious else 0
+    return {
+        "messages_recovered": recovered,
+        "messages_lost": lost,
+        "chunks_read": scan.chunks_ok,
+        "chunks_skipped": sum(1 for x in scan.losses if x.kind == "chunk"),
+        "bytes_unreadable": sum(x.nbytes for x in scan.losses),
+        "truncated": any(x.kind in ("truncated", "no_footer") for x in scan.losses),
+        "orphaned_messages": orphaned,
+        "summary_present": scan.footer,
+    }
+
+
+def _loss_issues(scan: _Scan, recovered: int, orphaned: int) -> list[QualityIssue]:
+    out: list[QualityIssue] = []
+    for loss in scan.losses:
+        what = {
+            "chunk": "a chunk was skipped",
+            "truncated": "the file is truncated",
+            "unreadable": "unreadable bytes were skipped",
+            "record": "a record was skipped",
+            "data_crc": "the data section CRC does not match",
+            "no_footer": "the file has no footer",
+        }[loss.kind]
+        lost = (
+            f"{loss.messages} message(s) lost"
+            if loss.messages is not None
+            else "messages lost: unknown"
+        )
+        if loss.kind in ("data_crc", "record") or (
+            loss.kind == "no_footer" and loss.severity == "minor"
+        ):
+            lost = "no message lost"
+        span = ""
+        if loss.t_start is not None or loss.t_end is not None:
+            a = "?" if loss.t_start is None else str(loss.t_start)
+            b = "end of log" if loss.t_end is None else str(loss.t_end)
+            span = f", between t_ns {a} and {b}"
+        out.append(
+            QualityIssue(
+                channel="*",
+                kind="corruption",
+                count=loss.messages
+                if loss.messages is not None
+                else (1 if loss.severity == "major" else 0),
+                detail=(
+                    f"{what} at byte {loss.offset}: {loss.reason} ({loss.nbytes} byte(s) unreadable, "
+                    f"{lost}{span}); {recovered} message(s) recovered from the file"
+                ),
+                t_start_ns=loss.t_start,
+                t_end_ns=loss.t_end,
+                severity=loss.severity,
+            )
+        )
+    if orphaned:
+        out.append(
+            QualityIssue(
+                "*",
+                "corruption",
+                orphaned,
+                f"{orphaned} message(s) belong to channels whose definition was lost and were skipped",
+                severity="major",
+            )
+        )
+    return out

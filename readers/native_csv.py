@@ -1,0 +1,281 @@
+"""erl-audit's native CSV format: a folder with one ``<channel>.csv`` per channel.
+
+Each file has a header row, the ``t_ns`` column first, then the channel's columns in the
+data model's order; SPaT is one row per movement. Floats are written in Python's shortest
+repr (they read back exactly), unknown numbers and times as empty cells, booleans as
+``true``/``false``. ``metadata.json`` holds the same record as the native MCAP metadata
+(log id, vehicle, scenario, variant, route, plan).
+
+The reader also takes a ``t_s`` column (decimal seconds, read exactly to the nanosecond
+when written as plain decimals) or an ISO 8601 ``time`` column (naive times are UTC)
+instead of ``t_ns``. Columns that are not in the data model are ignored and listed in
+``meta.extra["ignored_columns"]``. ``source_sha256`` is the sha256 over the names and bytes
+of the files read, in name order.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import os
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import orjson
+
+from erl_audit.errors import InputError
+from erl_audit.model import CHANNELS, NO_TIME, ChannelSpec, DriveLog, LogMeta, QualityIssue
+from readers._native import meta_fields, metadata_record
+
+__all__ = ["METADATA_FILE", "is_csv_log", "read_csv", "write_csv"]
+
+METADATA_FILE = "metadata.json"
+TIME_COLUMNS = ("t_ns", "t_s", "time")
+_DECIMAL = re.compile(r"^[+-]?\d+(\.\d*)?$")
+
+
+def is_csv_log(path: Path) -> bool:
+    """A folder holding ``metadata.json`` or at least one ``<channel>.csv``."""
+    if not path.is_dir():
+        return False
+    if (path / METADATA_FILE).is_file():
+        return True
+    return any((path / f"{name}.csv").is_file() for name in CHANNELS)
+
+
+# ---------------------------------------------------------------------- writing
+
+
+def _cells(kind: str, values: npt.NDArray[Any]) -> list[str]:
+    if kind == "float":
+        arr = np.asarray(values, dtype=np.float64)
+        cells = list(map(repr, arr.tolist()))
+        for i in np.flatnonzero(~np.isfinite(arr)).tolist():
+            cells[i] = ""
+        return cells
+    if kind == "time":
+        arr_t = np.asarray(values, dtype=np.int64)
+        cells = list(map(str, arr_t.tolist()))
+        for i in np.flatnonzero(arr_t == NO_TIME).tolist():
+            cells[i] = ""
+        return cells
+    if kind == "int":
+        return list(map(str, np.asarray(values, dtype=np.int64).tolist()))
+    if kind == "bool":
+        return np.where(np.asarray(values, dtype=bool), "true", "false").tolist()  # type: ignore[no-any-return]
+    return [str(v) for v in np.asarray(values).tolist()]
+
+
+def write_csv(log: DriveLog, folder: str | os.PathLike[str]) -> Path:
+    """Write ``log`` as a native CSV folder; returns the folder.
+
+    Existing ``<channel>.csv`` files of channels the log does not have are removed, so the
+    folder always describes exactly this log.
+    """
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    for name, spec in CHANNELS.items():
+        target = out / f"{name}.csv"
+        if name not in log.channels:
+            target.unlink(missing_ok=True)
+            continue
+        table = log[name]
+        names = ["t_ns", *(c.name for c in spec.columns if c.name in table)]
+        cols = [_cells("time" if n == "t_ns" else _kind(spec, n), table[n]) for n in names]
+        with target.open("w", encoding="utf-8", newline="") as fh:
+            writer = csv.writer(fh, lineterminator="\n")
+            writer.writerow(names)
+            writer.writerows(zip(*cols, strict=True))
+    text = orjson.dumps(
+        metadata_record(log.meta), option=orjson.OPT_SORT_KEYS | orjson.OPT_INDENT_2
+    )
+    (out / METADATA_FILE).write_bytes(text + b"\n")
+    return out
+
+
+def _kind(spec: ChannelSpec, name: str) -> str:
+    col = spec.column(name)
+    return "float" if col is None else col.kind
+
+
+# ---------------------------------------------------------------------- reading
+
+
+def _first_line(err: Exception) -> str:
+    text = str(err).strip().splitlines()
+    return text[0].rstrip(".") if text else type(err).__name__
+
+
+def _seconds_to_ns(values: npt.NDArray[Any], where: str) -> npt.NDArray[np.int64]:
+    """Decimal seconds (text) to int64 ns, exactly when every value is a plain decimal."""
+    text = np.asarray(values, dtype=np.str_)
+    text = np.char.strip(text)
+    if len(text) and all(_DECIMAL.match(s) for s in text.tolist()):
+        whole, _, frac = np.char.partition(text, ".").T
+        neg = np.char.startswith(whole, "-")
+        whole_i = np.abs(np.char.lstrip(whole, "+").astype(np.int64))
+        frac9 = np.char.ljust(frac, 9, "0")
+        frac_i = np.array([s[:9] for s in frac9.tolist()], dtype=np.int64)
+        ns = whole_i * 1_000_000_000 + frac_i
+        return np.where(neg, -ns, ns).astype(np.int64)
+    try:
+        sec = text.astype(np.float64)
+    except ValueError:
+        raise InputError(f"{where}: column 't_s' holds values that are not seconds.") from None
+    if not np.isfinite(sec).all():
+        raise InputError(f"{where}: column 't_s' has empty or non-finite values.")
+    return np.round(sec * 1e9).astype(np.int64)
+
+
+def _iso_to_ns(values: npt.NDArray[Any], where: str) -> npt.NDArray[np.int64]:
+    import pandas as pd
+
+    try:
+        stamps = pd.to_datetime(pd.Series(values, dtype="string"), format="ISO8601", utc=True)
+    except (ValueError, TypeError) as err:
+        raise InputError(f"{where}: column 'time' is not ISO 8601 ({_first_line(err)}).") from None
+    if stamps.isna().any():
+        raise InputError(f"{where}: column 'time' has empty values.")
+    return stamps.astype("datetime64[ns, UTC]").to_numpy(dtype="datetime64[ns]").view(np.int64)
+
+
+def _read_channel(
+    path: Path, spec: ChannelSpec, issues: list[QualityIssue]
+) -> tuple[dict[str, npt.NDArray[Any]], list[str]]:
+    import pyarrow as pa  # type: ignore[import-untyped]
+    import pyarrow.compute as pc  # type: ignore[import-untyped]
+    import pyarrow.csv as pacsv  # type: ignore[import-untyped]
+
+    where = f"CSV file {str(path)!r}"
+    with path.open(encoding="utf-8", newline="") as fh:
+        header = next(csv.reader(fh), None)
+    if not header:
+        raise InputError(f"{where} is empty: it needs a header row and a time column.")
+    header = [h.strip() for h in header]
+    time_col = next((c for c in TIME_COLUMNS if c in header), None)
+    if time_col is None:
+        raise InputError(
+            f"{where} has no time column: give t_ns, t_s (seconds) or time (ISO 8601)."
+        )
+    arrow_type = {
+        "float": pa.float64(),
+        "time": pa.int64(),
+        "int": pa.int64(),
+        "bool": pa.bool_(),
+        "str": pa.string(),
+    }
+    known = {c.name: c for c in spec.columns}
+    wanted = [h for h in header if h in known]
+    ignored = [h for h in header if h not in known and h not in TIME_COLUMNS]
+    types = {h: arrow_type[known[h].kind] for h in wanted}
+    types[time_col] = pa.int64() if time_col == "t_ns" else pa.string()
+    try:
+        table = pacsv.read_csv(
+            path,
+            read_options=pacsv.ReadOptions(column_names=header, skip_rows=1),
+            convert_options=pacsv.ConvertOptions(
+                column_types=types,
+                include_columns=[time_col, *wanted],
+                strings_can_be_null=False,
+                null_values=[""],
+                true_values=["true", "True", "TRUE", "1"],
+                false_values=["false", "False", "FALSE", "0"],
+            ),
+        )
+    except (pa.ArrowInvalid, pa.ArrowTypeError, OSError) as err:
+        raise InputError(f"{where} cannot be read ({_first_line(err)}).") from None
+    keep = np.ones(table.num_rows, dtype=bool)
+    t_arr = table.column(time_col)
+    if t_arr.null_count:
+        keep &= ~t_arr.is_null().to_numpy(zero_copy_only=False)
+    for c in spec.columns:
+        if c.name in types and c.kind in ("int", "bool") and table.column(c.name).null_count:
+            keep &= ~table.column(c.name).is_null().to_numpy(zero_copy_only=False)
+    n_bad = int(len(keep) - keep.sum())
+    if n_bad:
+        issues.append(
+            QualityIssue(
+                spec.name,
+                "non_finite",
+                n_bad,
+                f"{n_bad} row(s) with empty time or required values dropped",
+            )
+        )
+        table = table.filter(pa.array(keep))
+    out: dict[str, npt.NDArray[Any]] = {}
+    raw_t = table.column(time_col)
+    if time_col == "t_ns":
+        out["t_ns"] = raw_t.to_numpy().astype(np.int64)
+    elif time_col == "t_s":
+        out["t_ns"] = _seconds_to_ns(raw_t.to_numpy(zero_copy_only=False), where)
+    else:
+        out["t_ns"] = _iso_to_ns(raw_t.to_numpy(zero_copy_only=False), where)
+    for name in wanted:
+        col = table.column(name)
+        kind = known[name].kind
+        if kind == "time":
+            out[name] = pc.fill_null(col, NO_TIME).to_numpy().astype(np.int64)
+        elif kind == "float":
+            out[name] = col.to_numpy().astype(np.float64)
+        elif kind in ("int", "bool"):
+            out[name] = col.to_numpy()
+        else:
+            out[name] = np.asarray(col.to_numpy(zero_copy_only=False), dtype=np.str_)
+    return out, ignored
+
+
+def read_csv(folder: str | os.PathLike[str]) -> DriveLog:
+    """Read a native CSV log folder into a DriveLog."""
+    root = Path(folder)
+    where = f"CSV log {str(root)!r}"
+    if not is_csv_log(root):
+        raise InputError(
+            f"Folder {str(root)!r} is not a CSV log: it holds no {METADATA_FILE} and no "
+            "<channel>.csv file (odometry.csv, belief.csv, gnss.csv, ...)."
+        )
+    files: list[Path] = []
+    fields: dict[str, Any] = {}
+    meta_path = root / METADATA_FILE
+    if meta_path.is_file():
+        files.append(meta_path)
+        try:
+            rec = orjson.loads(meta_path.read_bytes())
+        except orjson.JSONDecodeError as err:
+            raise InputError(
+                f"{where}: {METADATA_FILE} is not valid JSON ({_first_line(err)})."
+            ) from None
+        fields = meta_fields(rec, f"{where}, {METADATA_FILE}")
+    issues: list[QualityIssue] = []
+    channels: dict[str, dict[str, npt.NDArray[Any]]] = {}
+    channel_map: dict[str, str] = {}
+    ignored: dict[str, list[str]] = {}
+    for name, spec in CHANNELS.items():
+        path = root / f"{name}.csv"
+        if not path.is_file():
+            continue
+        files.append(path)
+        cols, skipped = _read_channel(path, spec, issues)
+        channels[name] = cols
+        channel_map[name] = path.name
+        if skipped:
+            ignored[name] = skipped
+    digest = hashlib.sha256()
+    for path in sorted(files, key=lambda p: p.name):
+        data = path.read_bytes()
+        digest.update(f"{path.name}\0{len(data)}\0".encode())
+        digest.update(data)
+    extra = dict(fields.pop("extra", {}))
+    if ignored:
+        extra["ignored_columns"] = ignored
+    meta = LogMeta(
+        log_id=fields.pop("log_id", "") or root.name,
+        source_path=str(root),
+        source_sha256=digest.hexdigest(),
+        channel_map=channel_map,
+        extra=extra,
+        **fields,
+    )
+    return DriveLog(channels, meta, quality=tuple(issues))
