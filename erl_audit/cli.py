@@ -376,10 +376,9 @@ def raise_input(message: str) -> None:
 
 
 def cmd_simulate(ns: argparse.Namespace) -> int:
+    from erl_audit.simulate import SCENARIOS, VARIANTS, simulate
     from readers.native_csv import write_csv
     from readers.native_mcap import write_mcap
-
-    from erl_audit.simulate import SCENARIOS, VARIANTS, simulate
 
     ids = ns.scenario or list(SCENARIOS)
     for s in ids:

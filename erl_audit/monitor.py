@@ -460,8 +460,9 @@ def spat_state(
                 g0s, g0e = float(g_s[j0]), float(g_e[j0])
             p_start = round(g0s)
             p_end = None if not np.isfinite(g0e) else round(g0e)
-            late = np.where(np.isfinite(g_s), g_s - g0s, 0.0)
-            early = np.where(np.isfinite(g_e) & np.isfinite(g0e), g0e - g_e, 0.0)
+            with np.errstate(invalid="ignore"):
+                late = np.where(np.isfinite(g_s), g_s - g0s, 0.0)
+                early = np.where(np.isfinite(g_e) & np.isfinite(g0e), g0e - g_e, 0.0)
             m = np.clip(np.maximum(np.maximum(late, early), 0.0) / (config.t_s_s * NS), 0.0, 1.0)
             m = np.where(cycle == c0, m, 0.0)
             # after the premise cycle, the mismatch stays where it was when that green ended

@@ -112,7 +112,12 @@ def result_dict(result: AuditResult) -> dict[str, Any]:
 
 
 def audit_json(result: AuditResult) -> str:
-    return json.dumps(result_dict(result), indent=2, sort_keys=True, ensure_ascii=False, allow_nan=False) + "\n"
+    return (
+        json.dumps(
+            result_dict(result), indent=2, sort_keys=True, ensure_ascii=False, allow_nan=False
+        )
+        + "\n"
+    )
 
 
 def write_audit_json(result: AuditResult, path: str | Path) -> Path:
@@ -123,7 +128,10 @@ def write_audit_json(result: AuditResult, path: str | Path) -> Path:
 
 def timeline_table(result: AuditResult) -> pa.Table:
     cols = {name: pa.array(np.asarray(v)) for name, v in result.timeline.items()}
-    meta = {b"erl_audit.schema_version": SCHEMA_VERSION.encode(), b"log_id": result.log.meta.log_id.encode()}
+    meta = {
+        b"erl_audit.schema_version": SCHEMA_VERSION.encode(),
+        b"log_id": result.log.meta.log_id.encode(),
+    }
     return pa.table(cols).replace_schema_metadata(meta)
 
 
