@@ -48,8 +48,9 @@ lidar, truth}``                     two series ``x``/``y`` (2-D logs); the belie
 ``world/signal/phase``              SPaT phase code of the audited signal group:
                                     0 red, 1 yellow, 2 green, 3 dark, 4 unknown
 ``world/signal/group_<g>``          the same for every other signal group, if any
-``world/map/{belief, gnss, lidar,   the drive on a map, one point per sample. WGS84
-truth}``                            (``rr.GeoPoints``, a map view) when a channel has
+``world/map/{belief, gnss, lidar,   the drive on a map, one point per sample (at most
+truth}``                            one per tick period, 0.1 s). WGS84
+                                    (``rr.GeoPoints``, a map view) when a channel has
                                     ``lat_deg``/``lon_deg`` or the log has a
                                     ``geo_origin`` to convert local ENU back; else
                                     local metres (``rr.Points2D``, a 2-D view), 1-D
@@ -518,6 +519,7 @@ _MapTracks = tuple[Literal["geo", "local"], dict[str, _Track]]
 
 def _map_tracks(result: AuditResult) -> _MapTracks:
     tables = _position_tables(result)
+    start, period = result.start_ns, round(result.config.dt_s * 1e9)
     origin_ok = result.log.meta.geo_origin is not None and (
         result.log.frame == "2d" or _has_centerline(result)
     )
@@ -531,18 +533,23 @@ def _map_tracks(result: AuditResult) -> _MapTracks:
             if xy is not None:
                 geo[name] = _Track(table.t_ns, _enu_to_geo(result, xy))
     if geo:
-        return "geo", {k: _finite(v) for k, v in geo.items()}
+        return "geo", {k: _thin(v, start, period) for k, v in geo.items()}
     local: dict[str, _Track] = {}
     for name, table in tables.items():
         xy = _local_xy(result, table)
         if xy is not None:
-            local[name] = _finite(_Track(table.t_ns, xy))
+            local[name] = _thin(_Track(table.t_ns, xy), start, period)
     return "local", local
 
 
-def _finite(track: _Track) -> _Track:
+def _thin(track: _Track, start_ns: int, period_ns: int) -> _Track:
+    """Finite points only, at most one per tick period (the map needs no 50 Hz)."""
     keep = np.isfinite(track.pts).all(axis=1)
-    return _Track(np.asarray(track.t_ns, dtype=np.int64)[keep], track.pts[keep])
+    t, pts = np.asarray(track.t_ns, dtype=np.int64)[keep], track.pts[keep]
+    bucket = (t - np.int64(start_ns)) // np.int64(max(period_ns, 1))
+    first = np.ones(len(t), dtype=bool)
+    first[1:] = bucket[1:] != bucket[:-1]
+    return _Track(t[first], pts[first])
 
 
 def _log_map(rec: rr.RecordingStream, result: AuditResult, map_tracks: _MapTracks) -> None:

@@ -313,10 +313,12 @@ def test_world_channels_at_their_own_timestamps(data: Any) -> None:
     phase = temporal["world/signal/phase"]
     np.testing.assert_array_equal(phase.scalars(), [0, 0, 2, 2, 1, 0])
     np.testing.assert_array_equal(phase.rel, np.arange(6) * 1_000_000_000)
-    # 1-D log without a centerline: the map has points at (s, 0)
-    pts = np.array(temporal["world/map/truth"].rows("Points2D:positions"))[:, 0, :]
+    # 1-D log without a centerline: the map has points at (s, 0), at most one per tick
+    truth = temporal["world/map/truth"]
+    pts = np.array(truth.rows("Points2D:positions"))[:, 0, :]
+    np.testing.assert_array_equal(truth.times, log["truth"].t_ns[::5])
     np.testing.assert_allclose(pts[:, 1], 0.0)
-    np.testing.assert_allclose(pts[:, 0], log["truth"].f("s_m"), rtol=1e-6)
+    np.testing.assert_allclose(pts[:, 0], log["truth"].f("s_m")[::5], rtol=1e-6)
     assert static["world/map/stop_bars"]["Points2D:positions"] == [[[50.0, 0.0]]]
     assert static["world/map/stop_bars"]["Points2D:labels"] == [["bar A"]]
 
@@ -332,7 +334,7 @@ def test_geographic_map_from_geo_origin(tmp_path: Path) -> None:
     path = rerun_log.write_rrd(result, tmp_path / "geo.rrd")
     temporal, static = _read(path)
     ll = np.array(temporal["world/map/belief"].rows("GeoPoints:positions"))[:, 0, :]
-    assert len(ll) == 300
+    assert len(ll) == 60  # 50 Hz belief, one point per 0.1 s tick period
     # east along the centerline from (48 N, 11 E): latitude stays, longitude grows
     np.testing.assert_allclose(ll[:, 0], 48.0, atol=1e-6)
     assert ll[0, 1] == pytest.approx(11.0 + 0.5 / (111_320 * np.cos(np.radians(48.0))), abs=1e-7)
