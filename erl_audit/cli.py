@@ -230,7 +230,7 @@ def find_logs(paths: Sequence[Path]) -> list[Path]:
 
     out: list[Path] = []
     for p in paths:
-        if p.is_dir() and not readers.is_log(p):
+        if p.is_dir() and readers.reader_for(p) is None:
             found = readers.find_logs(p)
             if not found:
                 raise UsageError(
@@ -452,7 +452,8 @@ def cmd_config(ns: argparse.Namespace) -> int:
 def cmd_sweep(ns: argparse.Namespace) -> int:
     from erl_audit.sweep import run_sweep_cli
 
-    return run_sweep_cli(ns)
+    code: int = run_sweep_cli(ns)
+    return code
 
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {

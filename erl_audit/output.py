@@ -92,7 +92,7 @@ def finding_dict(f: Finding, start_ns: int) -> dict[str, Any]:
 def result_dict(result: AuditResult) -> dict[str, Any]:
     start = result.start_ns
     log = result.log
-    return _clean(
+    out: dict[str, Any] = _clean(
         {
             "schema_version": SCHEMA_VERSION,
             "log_id": log.meta.log_id,
@@ -109,6 +109,7 @@ def result_dict(result: AuditResult) -> dict[str, Any]:
             },
         }
     )
+    return out
 
 
 def audit_json(result: AuditResult) -> str:

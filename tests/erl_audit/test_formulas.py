@@ -95,9 +95,10 @@ def test_counterfactual_stop_travels_reaction_plus_braking() -> None:
     assert travelled == pytest.approx(8.6 * 2 + 8.6**2 / 5, abs=1e-6)
     assert ap.counterfactual.clearance_m == pytest.approx(400.0 - u0 * t_rev - travelled, abs=1e-6)
     # the stop itself lasts u0 / a_dec
+    assert ap.counterfactual.rest_ns is not None
     assert (ap.counterfactual.rest_ns - ap.revocation_ns) / NS == pytest.approx(
         2 + 8.6 / 2.5, abs=1e-6
-    )  # type: ignore[operator]
+    )
 
 
 def test_fallback_stop_kinematics() -> None:
