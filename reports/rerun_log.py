@@ -74,10 +74,11 @@ from __future__ import annotations
 import importlib.util
 import os
 import shutil
+import signal
 import socket
 import subprocess
-import sys
 import tempfile
+import threading
 import time
 import urllib.error
 import urllib.parse
@@ -85,7 +86,7 @@ import urllib.request
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import TracebackType
+from types import FrameType, TracebackType
 from typing import Any, Literal
 
 import numpy as np
@@ -883,18 +884,34 @@ def run_view(
     open_native: bool | None = None,
     echo: Callable[[str], object] | None = None,
 ) -> int:
-    """``erl-audit view PATH``: start the viewer, say where it is, block until it ends or Ctrl-C."""
-    say = echo if echo is not None else (lambda text: print(text, file=sys.stderr))
-    handle = serve_viewer(rrd_path, web_port=web_port, grpc_port=grpc_port, open_native=open_native)
+    """``erl-audit view PATH``: start the viewer, say where it is, block until it ends or Ctrl-C.
+
+    Returns the exit code for the CLI: 0 when stopped by Ctrl-C (or SIGTERM) or closed
+    normally. The viewer process is stopped in every case.
+    """
+    say = echo if echo is not None else (lambda text: print(text, flush=True))
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt) if main_thread else None
     try:
-        if handle.mode == "web":
-            say(f"Rerun web viewer (127.0.0.1 only): {handle.url}")
-            say("Press Ctrl-C to stop.")
-        else:
-            say(f"Opened {len(handle.files)} recording(s) in the native Rerun viewer.")
-        code = handle.wait()
-        return 0 if code in (0, -15) else code
-    except KeyboardInterrupt:
-        return 0
+        handle = serve_viewer(
+            rrd_path, web_port=web_port, grpc_port=grpc_port, open_native=open_native
+        )
+        try:
+            if handle.mode == "web":
+                say(f"Rerun web viewer (127.0.0.1 only): {handle.url}")
+                say("Press Ctrl-C to stop.")
+            else:
+                say(f"Opened {len(handle.files)} recording(s) in the native Rerun viewer.")
+            code = handle.wait()
+            return 0 if code in (0, -signal.SIGTERM, -signal.SIGINT) else code
+        except KeyboardInterrupt:
+            return 0
+        finally:
+            handle.stop()
     finally:
-        handle.stop()
+        if main_thread and previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
+    raise KeyboardInterrupt

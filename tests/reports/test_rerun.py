@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import select
+import signal
 import socket
+import subprocess
+import sys
 import time
 import urllib.parse
 import urllib.request
@@ -469,3 +473,40 @@ def test_committed_sample_log(sample: Path, tmp_path: Path) -> None:
     result = audit(open_log(sample))
     path = rerun_log.write_rrd(result, tmp_path / "audit.rrd")
     _check_against_result(path, result)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_run_view_blocks_until_interrupted_and_stops_the_viewer(
+    written: tuple[Path, AuditResult], sig: signal.Signals
+) -> None:
+    code = (
+        "import sys; from reports.rerun_log import run_view; "
+        f"sys.exit(run_view({str(written[0])!r}, web_port=0, grpc_port=0, open_native=False))"
+    )
+    with subprocess.Popen(
+        [sys.executable, "-c", code],
+        cwd=Path(__file__).parents[2],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        encoding="utf-8",
+    ) as proc:
+        try:
+            assert proc.stdout is not None
+            deadline = time.monotonic() + 30
+            line = ""
+            while "http://" not in line and time.monotonic() < deadline:
+                ready, _, _ = select.select([proc.stdout], [], [], 1.0)
+                if ready:
+                    line = proc.stdout.readline()
+            assert "http://127.0.0.1:" in line, line
+            url = urllib.parse.urlsplit(line.split(": ", 1)[1].strip())
+            with urllib.request.urlopen(f"http://127.0.0.1:{url.port}/", timeout=10) as resp:
+                assert resp.status == 200
+            proc.send_signal(sig)
+            assert proc.wait(timeout=30) == 0
+            assert url.port is not None and not _port_open(url.port)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(timeout=10)
