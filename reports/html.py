@@ -110,10 +110,10 @@ def _utc(t_ns: int) -> str:
     return t.strftime("%Y-%m-%d %H:%M:%S") + f".{ms:03d} UTC"
 
 
-def _utc_short(t_ns: int) -> str:
+def _utc_short(t_ns: int, suffix: str = " UTC") -> str:
     t = dt.datetime.fromtimestamp(t_ns // 1_000_000_000, tz=dt.UTC)
     ms = (t_ns % 1_000_000_000) // 1_000_000
-    return t.strftime("%H:%M:%S") + f".{ms:03d} UTC"
+    return t.strftime("%H:%M:%S") + f".{ms:03d}{suffix}"
 
 
 def _f(v: float | None, digits: int = 1, unit: str = "") -> str:
@@ -314,6 +314,12 @@ def _attribution_text(att: Attribution, result: AuditResult, at_ns: int) -> Mark
     elif src == "lead":
         a_l = _value(vals, "lead_accel_mps2", "a_lead_mps2")
         gap = _value(vals, "gap_m")
+        lead = result.log.get("lead")
+        if lead is not None and len(lead) and (a_l is None or gap is None):
+            j = max(int(np.searchsorted(lead.t_ns, at_ns, side="right")) - 1, 0)
+            gap = float(lead.f("gap_m")[j]) if gap is None else gap
+            if a_l is None and "lead_accel_mps2" in lead:
+                a_l = float(lead.f("lead_accel_mps2")[j])
         a_req = _value(vals, "a_req_mps2")
         rho = _value(vals, "rho_lead") or tv("rho_lead")
         bits = ["the lead vehicle"]
@@ -335,7 +341,7 @@ def _attribution_text(att: Attribution, result: AuditResult, at_ns: int) -> Mark
     }  # fmt: skip
     extra = [f"{k} = {_fmtv(v)}" for k, v in vals.items() if k not in used]
     out = head + Markup(": ") + escape(detail)
-    if extra and src not in ("timing_mismatch",):
+    if extra and src not in SOURCE_WORDS:
         out += escape(" [" + ", ".join(extra) + "]")
     return out
 
@@ -359,7 +365,7 @@ def _bar_words(ap: ApproachResult) -> str:
     if bar is None:
         return "no stop bar"
     bits = [f"stop bar at {bar.s_m:.1f} m"]
-    if bar.name:
+    if bar.name and bar.name.strip().lower() not in ("stop bar", "stopbar", "stop_bar"):
         bits[0] = f"stop bar “{bar.name}” at {bar.s_m:.1f} m"
     if bar.signal_group is not None:
         bits.append(f"signal group {bar.signal_group}")

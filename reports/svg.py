@@ -573,7 +573,7 @@ class Axes:
             geo = f'<path d="M{_num(px)} {_num(py - s)}l{_num(s)} {_num(s)}l{_num(-s)} {_num(s)}l{_num(-s)} {_num(-s)}z"/>'
         t = f"<title>{esc(title)}</title>" if title else ""
         label = (
-            f'<text x="{_num(px + s + 2)}" y="{_num(py + 4)}" class="lbl">{esc(text)}</text>'
+            f'<text x="{_num(px + s + 2)}" y="{_num(py - s - 3)}" class="lbl">{esc(text)}</text>'
             if text
             else ""
         )

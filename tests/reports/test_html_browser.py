@@ -1,0 +1,172 @@
+"""The HTML report in headless Chromium: opens cleanly, offline, with every figure drawn.
+
+Uses Debian's /usr/bin/chromium through playwright's Python API (no browser download).
+The report audited is the S3 eco_only sample log (``sample_logs/S3_eco_only.*`` when it
+exists, else the same log simulated in memory) through the real pipeline. Screenshots are
+saved under ``test-artifacts/`` in the repository root (gitignored).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from erl_audit.result import AuditResult
+from reports.html import write_report
+
+CHROMIUM = Path("/usr/bin/chromium")
+REPO = Path(__file__).resolve().parents[2]
+ARTIFACTS = REPO / "test-artifacts"
+ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
+
+pytestmark = pytest.mark.skipif(
+    not CHROMIUM.exists(), reason="Debian's chromium is not installed at /usr/bin/chromium"
+)
+
+
+def _sample_result(scenario: str = "S3", variant: str = "eco_only") -> AuditResult:
+    from erl_audit.audit import audit
+    from erl_audit.config import AuditConfig
+
+    for ext in (".mcap", ""):
+        path = REPO / "sample_logs" / f"{scenario}_{variant}{ext}"
+        if path.exists():
+            import readers
+
+            return audit(readers.open_log(path), AuditConfig())
+    from erl_audit.simulate import simulate
+
+    return audit(simulate(scenario, variant), AuditConfig())
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
+        try:
+            yield b
+        finally:
+            b.close()
+
+
+class _Watch:
+    def __init__(self, page: Any) -> None:
+        self.console: list[str] = []
+        self.errors: list[str] = []
+        self.requests: list[str] = []
+        self.dialogs: list[str] = []
+        page.on("console", lambda m: self.console.append(f"{m.type}: {m.text}"))
+        page.on("pageerror", lambda e: self.errors.append(str(e)))
+        page.on("request", lambda r: self.requests.append(r.url))
+
+        def _dialog(d: Any) -> None:
+            self.dialogs.append(d.message)
+            d.dismiss()
+
+        page.on("dialog", _dialog)
+
+
+def _open(browser: Any, path: Path) -> tuple[Any, Any, _Watch]:
+    ctx = browser.new_context(viewport={"width": 1100, "height": 900}, offline=True)
+    page = ctx.new_page()
+    w = _Watch(page)
+    page.goto(path.as_uri(), wait_until="load")
+    page.wait_for_timeout(200)
+    return ctx, page, w
+
+
+def test_s3_report_opens_offline_with_every_figure(browser: Any, tmp_path: Path) -> None:
+    result = _sample_result("S3")
+    path = write_report(result, tmp_path / "S3_eco_only" / "report.html")
+    ctx, page, w = _open(browser, path)
+    try:
+        assert w.errors == []
+        assert [c for c in w.console if c.startswith(("error", "warning"))] == []
+        assert w.requests == [path.as_uri()]
+        assert page.locator(".verdict .word").inner_text() == "FAIL"
+        rows = page.locator("#findings-table tbody tr")
+        assert rows.count() == len(result.findings) > 0
+        ids = [
+            "fig-positions",
+            "fig-speed",
+            "fig-residuals",
+            "fig-trust",
+            "fig-adm-1",
+            "fig-integrity",
+            "fig-availability",
+        ]
+        for fid in ids:
+            svg = page.locator(f"svg#{fid}")
+            assert svg.count() == 1, fid
+            box = svg.bounding_box()
+            assert box is not None and box["width"] > 600 and box["height"] > 200, (fid, box)
+            n_paths = svg.evaluate(
+                "s => Array.from(s.querySelectorAll('path')).filter(p => p.getTotalLength() > 20).length"
+            )
+            assert n_paths >= 3, (fid, n_paths)
+        # the narrative names the semantic residual and the missed revocation
+        narr = page.locator(".narr").first.inner_text()
+        assert "semantic" in narr and "missed revocation" in narr and "12.3" in narr
+        # sorting works (the hashed inline script ran under the CSP): sort by severity
+        page.locator("#findings-table th", has_text="severity").click()
+        first = page.locator("#findings-table tbody tr td:nth-child(3)").first.inner_text()
+        assert first.strip() in ("info", "minor")
+        page.locator("#findings-table th", has_text="severity").click()
+        first = page.locator("#findings-table tbody tr td:nth-child(3)").first.inner_text()
+        assert first.strip() == "critical"
+        # a finding's link highlights its mark in the trust figure
+        link = page.locator("#findings-table a[href^='#fig-trust-f']").first
+        target = str(link.get_attribute("href"))[1:]
+        link.click()
+        opacity = page.evaluate(
+            "id => getComputedStyle(document.getElementById(id).querySelector('rect.hl')).fillOpacity",
+            target,
+        )
+        assert float(opacity) > 0.1
+        assert w.requests == [path.as_uri()]
+        ARTIFACTS.mkdir(exist_ok=True)
+        page.goto(path.as_uri())
+        page.screenshot(path=str(ARTIFACTS / "report_S3_eco_only.png"), full_page=True)
+        page.emulate_media(media="print")
+        page.screenshot(path=str(ARTIFACTS / "report_S3_eco_only_print.png"), full_page=True)
+        assert w.errors == [] and w.dialogs == []
+    finally:
+        ctx.close()
+
+
+def test_hostile_strings_fire_no_dialog(
+    browser: Any, tmp_path: Path, hostile_result: AuditResult
+) -> None:
+    path = write_report(hostile_result, tmp_path / "hostile" / "report.html")
+    ctx, page, w = _open(browser, path)
+    try:
+        page.wait_for_timeout(300)
+        assert w.dialogs == []
+        assert w.errors == []
+        assert w.requests == [path.as_uri()]
+        assert page.locator("script").count() == 1
+        assert page.locator("img, iframe").count() == 0
+        assert (
+            page.evaluate(
+                "() => Array.from(document.querySelectorAll('*')).filter("
+                "e => Array.from(e.attributes).some(a => a.name.startsWith('on'))).length"
+            )
+            == 0
+        )
+        assert "<script>alert(1)</script>" in page.locator("h1").inner_text()
+        ARTIFACTS.mkdir(exist_ok=True)
+        page.screenshot(path=str(ARTIFACTS / "report_hostile.png"), full_page=False)
+    finally:
+        ctx.close()
