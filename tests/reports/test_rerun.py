@@ -460,7 +460,11 @@ def test_simulated_scenario_through_the_real_audit(tmp_path: Path) -> None:
     _check_against_result(path, result)
 
 
-SAMPLE_LOGS = sorted((Path(__file__).parents[2] / "sample_logs").glob("*.mcap"))[:2]
+_ALL_SAMPLES = sorted((Path(__file__).parents[2] / "sample_logs").glob("*.mcap"))
+#: a failing and a gated drive when committed (else the first two), to keep the run short
+SAMPLE_LOGS = [p for p in _ALL_SAMPLES if p.stem in ("S3_eco_only", "S5_erl_gated")] or (
+    _ALL_SAMPLES[:2]
+)
 
 
 @pytest.mark.parametrize("sample", SAMPLE_LOGS, ids=[p.stem for p in SAMPLE_LOGS])
