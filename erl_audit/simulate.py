@@ -393,7 +393,21 @@ def _channels(
             "lead_speed_mps": drive.lead_u[::r][tracked],
             "lead_accel_mps2": drive.lead_a[::r][tracked],
         }
-    return ch
+    return {name: {k: _quantize(k, v) for k, v in cols.items()} for name, cols in ch.items()}
+
+
+#: recording resolution: positions and gaps to 1 mm, speeds and accelerations to 0.1 mm/s(²)
+_DECIMALS = {"_m": 3, "_mps": 4, "_mps2": 4}
+
+
+def _quantize(name: str, values: npt.NDArray[Any]) -> npt.NDArray[Any]:
+    """Round a float column to what a recorder would store (keeps the sample logs small)."""
+    if values.dtype.kind != "f":
+        return values
+    for suffix, dec in _DECIMALS.items():
+        if name.endswith(suffix):
+            return np.round(values, dec)
+    return np.round(values, 4)
 
 
 def _log(
