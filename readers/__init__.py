@@ -23,6 +23,7 @@ import os
 import pkgutil
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from erl_audit.errors import InputError
 from erl_audit.model import DriveLog
@@ -30,7 +31,8 @@ from readers import native_csv, native_mcap
 
 __all__ = ["READERS", "Detector", "Reader", "find_logs", "open_log", "register_reader"]
 
-Reader = Callable[[Path], DriveLog]
+#: ``reader(path, **options) -> DriveLog``; options are those given to :func:`open_log`.
+Reader = Callable[..., DriveLog]
 Detector = Callable[[Path], bool]
 
 #: Reader callables by key; later entries are tried first. Tests may patch it.
@@ -91,8 +93,12 @@ def reader_for(path: str | os.PathLike[str]) -> str | None:
     return _pick(Path(path))
 
 
-def open_log(path: str | os.PathLike[str]) -> DriveLog:
+def open_log(path: str | os.PathLike[str], **options: Any) -> DriveLog:
     """Read the log at ``path`` (a file or a CSV log folder) with the reader its kind needs.
+
+    ``options`` whose value is not None are passed on to the reader (the native readers
+    take ``route=`` a :class:`~erl_audit.model.Route` that replaces the recorded one, and
+    ``mapping=``, which they do not need and ignore).
 
     Raises InputError, with one sentence, for a missing path, an empty file, a file that is
     not what its name says, or a folder that is not a log.
@@ -115,7 +121,8 @@ def open_log(path: str | os.PathLike[str]) -> DriveLog:
             f"File {str(p)!r} is not a log erl-audit can read (known file kinds: {known}; "
             "or a CSV log folder)."
         )
-    return READERS[key](p)
+    given = {k: v for k, v in options.items() if v is not None}
+    return READERS[key](p, **given)
 
 
 def find_logs(folder: str | os.PathLike[str]) -> list[Path]:

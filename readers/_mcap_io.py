@@ -161,6 +161,10 @@ class _Damage(Exception):
 _CATCH: tuple[type[BaseException], ...] = (*_DAMAGE, _Damage)
 
 
+class _Framing(Exception):
+    """The record boundaries cannot be trusted from here on: resynchronise."""
+
+
 @dataclass
 class _Loss:
     kind: str  # chunk | truncated | unreadable | record | data_crc | no_footer
@@ -385,16 +389,19 @@ class _Scan:
 
     # ------------------------------------------------------------------ chunks
     def _chunk(self, body: memoryview, off: int, rec_len: int) -> None:
-        start, end, usize, crc = _CHUNK_HEAD.unpack_from(body, 0)
-        comp, p = _read_str(body, 28)
-        (rlen,) = _U64.unpack_from(body, p)
-        recs = body[p + 8 : p + 8 + rlen]
-        plausible = start <= end <= _INT64_MAX
-        if len(recs) != rlen:
-            raise _Damage("the chunk's records run past the end of the chunk")
-        if usize > MAX_CHUNK_BYTES:
-            raise _Damage(f"the chunk claims {usize} uncompressed bytes")
         try:
+            start, end, usize, crc = _CHUNK_HEAD.unpack_from(body, 0)
+            comp, p = _read_str(body, 28)
+            (rlen,) = _U64.unpack_from(body, p)
+        except _CATCH as err:
+            raise _Framing(f"the chunk header is corrupt ({type(err).__name__})") from None
+        if rec_len != p + 8 + rlen:
+            raise _Framing("the chunk's length fields disagree")
+        plausible = start <= end <= _INT64_MAX
+        recs = body[p + 8 :]
+        try:
+            if usize > MAX_CHUNK_BYTES:
+                raise _Damage(f"the chunk claims {usize} uncompressed bytes")
             if comp == "zstd":
                 data = self._zstd.decompress(recs, max_output_size=usize)
             elif comp == "lz4":
@@ -427,6 +434,8 @@ class _Scan:
             self._add_loss(loss)
             self._open_loss = loss
             return
+        finally:
+            recs.release()
         self.chunks_ok += 1
         if plausible:
             self._good_time(end)
@@ -510,6 +519,19 @@ class _Scan:
                 body = view[off + 9 : end]
                 try:
                     self._record(op, body, off, length)
+                except _Framing as err:
+                    nxt = self._resync(off + 1)
+                    if nxt is None:
+                        self._add_loss(
+                            _Loss(
+                                "truncated", off, size - off, f"{err}, and no intact chunk follows"
+                            )
+                        )
+                        break
+                    self._add_loss(_Loss("chunk", off, nxt - off, str(err)))
+                    self._open_loss = None
+                    off = nxt
+                    continue
                 except _CATCH as err:
                     reason = str(err) if isinstance(err, _Damage) else type(err).__name__
                     self._add_loss(

@@ -27,7 +27,15 @@ import numpy.typing as npt
 import orjson
 
 from erl_audit.errors import InputError
-from erl_audit.model import CHANNELS, NO_TIME, ChannelSpec, DriveLog, LogMeta, QualityIssue
+from erl_audit.model import (
+    CHANNELS,
+    NO_TIME,
+    ChannelSpec,
+    DriveLog,
+    LogMeta,
+    QualityIssue,
+    Route,
+)
 from readers._native import meta_fields, metadata_record
 
 __all__ = ["METADATA_FILE", "is_csv_log", "read_csv", "write_csv"]
@@ -145,9 +153,9 @@ def _iso_to_ns(values: npt.NDArray[Any], where: str) -> npt.NDArray[np.int64]:
 def _read_channel(
     path: Path, spec: ChannelSpec, issues: list[QualityIssue]
 ) -> tuple[dict[str, npt.NDArray[Any]], list[str]]:
-    import pyarrow as pa  # type: ignore[import-untyped]
-    import pyarrow.compute as pc  # type: ignore[import-untyped]
-    import pyarrow.csv as pacsv  # type: ignore[import-untyped]
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    import pyarrow.csv as pacsv
 
     where = f"CSV file {str(path)!r}"
     with path.open(encoding="utf-8", newline="") as fh:
@@ -227,8 +235,13 @@ def _read_channel(
     return out, ignored
 
 
-def read_csv(folder: str | os.PathLike[str]) -> DriveLog:
-    """Read a native CSV log folder into a DriveLog."""
+def read_csv(
+    folder: str | os.PathLike[str], *, route: Route | None = None, mapping: object | None = None
+) -> DriveLog:
+    """Read a native CSV log folder into a DriveLog.
+
+    ``route`` replaces the recorded route; ``mapping`` is accepted and not needed.
+    """
     root = Path(folder)
     where = f"CSV log {str(root)!r}"
     if not is_csv_log(root):
@@ -268,6 +281,8 @@ def read_csv(folder: str | os.PathLike[str]) -> DriveLog:
         digest.update(f"{path.name}\0{len(data)}\0".encode())
         digest.update(data)
     extra = dict(fields.pop("extra", {}))
+    if route is not None:
+        fields["route"] = route
     if ignored:
         extra["ignored_columns"] = ignored
     meta = LogMeta(

@@ -28,7 +28,7 @@ import numpy as np
 import orjson
 
 from erl_audit.errors import InputError
-from erl_audit.model import CHANNELS, ChannelSpec, DriveLog, LogMeta
+from erl_audit.model import CHANNELS, ChannelSpec, DriveLog, LogMeta, Route
 from readers import _mcap_io
 from readers._mcap_io import I64, ChannelDecoder, Columns, DecoderFactory, McapChannel
 from readers._native import (
@@ -224,13 +224,18 @@ _mcap_io.register_decoder_factory(native_factory)
 
 
 def read_mcap(
-    path: str | os.PathLike[str], *, factories: list[DecoderFactory] | None = None
+    path: str | os.PathLike[str],
+    *,
+    factories: list[DecoderFactory] | None = None,
+    route: Route | None = None,
+    mapping: object | None = None,
 ) -> DriveLog:
     """Read an MCAP log (native or any format a registered factory decodes), salvaging damage.
 
     A damaged file is read as far as it can be; what was lost is in ``DriveLog.quality``
     (kind ``corruption``) and ``meta.extra["salvage"]``. Raises InputError when nothing in
-    the file can be used.
+    the file can be used. ``route`` replaces the recorded route; ``mapping`` is accepted for
+    the registry's sake and not needed (native channels are found by their schemas).
     """
     p = Path(path)
     content = _mcap_io.read_mcap_content(p, factories)
@@ -240,6 +245,8 @@ def read_mcap(
     if raw is not None:
         fields = meta_fields(strings_to_record(raw, where), where)
     extra = dict(fields.pop("extra", {}))
+    if route is not None:
+        fields["route"] = route
     if content.undecoded:
         extra["undecoded_topics"] = content.undecoded
     if content.quality and any(q.kind == "corruption" for q in content.quality):

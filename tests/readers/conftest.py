@@ -14,7 +14,7 @@ T0_NS = 1_700_000_000_123_456_789
 
 def _ticks(rng: np.random.Generator, seconds: float, hz: float) -> np.ndarray:
     n = int(seconds * hz)
-    period = int(round(1e9 / hz))
+    period = round(1e9 / hz)
     jitter = rng.integers(0, period // 10, n) if n else np.zeros(0, np.int64)
     return (T0_NS + np.arange(n, dtype=np.int64) * period + jitter).astype(np.int64)
 
@@ -58,8 +58,11 @@ def make_log(seed: int = 0, seconds: float = 20.0, log_id: str = "drive-001") ->
                 StopBar(s_m=420.5, signal_group=2, intersection_id=None, name=""),
             )
         ),
-        plan=Plan(green_start_ns=T0_NS + 12_000_000_000, green_end_ns=None,
-                  planned_arrival_ns=T0_NS + 14_500_000_000),
+        plan=Plan(
+            green_start_ns=T0_NS + 12_000_000_000,
+            green_end_ns=None,
+            planned_arrival_ns=T0_NS + 14_500_000_000,
+        ),
         extra={"seed": seed, "note": "unit test"},
     )
     channels = {
