@@ -320,6 +320,10 @@ def _attribution_text(att: Attribution, result: AuditResult, at_ns: int) -> Mark
             gap = float(lead.f("gap_m")[j]) if gap is None else gap
             if a_l is None and "lead_accel_mps2" in lead:
                 a_l = float(lead.f("lead_accel_mps2")[j])
+        v_l = _value(vals, "lead_speed_mps", "v_lead_mps")
+        if lead is not None and len(lead) and v_l is None:
+            j = max(int(np.searchsorted(lead.t_ns, at_ns, side="right")) - 1, 0)
+            v_l = float(lead.f("lead_speed_mps")[j])
         a_req = _value(vals, "a_req_mps2")
         rho = _value(vals, "rho_lead") or tv("rho_lead")
         bits = ["the lead vehicle"]
@@ -328,6 +332,8 @@ def _attribution_text(att: Attribution, result: AuditResult, at_ns: int) -> Mark
         if gap is not None:
             bits.append(f"{gap:.1f} m ahead")
         detail = " ".join(bits)
+        if v_l is not None and math.isfinite(v_l):
+            detail += f", moving at {v_l:.1f} m/s"
         if a_req is not None:
             detail += f", so stopping {result.config.g_min_m:g} m behind it needed {a_req:.2f} m/s²"
         detail += f" (lead indicator {_f(rho, 2)})"
@@ -1081,19 +1087,28 @@ def _fig_admissibility(result: AuditResult, ap: ApproachResult) -> _Figure | Non
     for i, c in enumerate(colors):
         lo, hi = bins[i], min(bins[i + 1], 1.0)
         ax.legend.append(LegendItem(f"τ {lo:.2f}–{hi:.2f}", "line", Style(c, 4.0)))
-    for ns, label, shape in (
-        (ap.revocation_ns, "revocation", "diamond"),
-        (ap.recorded_revocation_ns, "recorded", "square"),
-    ):
-        if ns is not None:
-            k = _tick_at(tl, ns)
-            ax.marker(
-                float(_col(tl, "dist_to_go_m", n)[k]),
-                float(_col(tl, "u_mps", n)[k]),
-                shape=shape,
-                title=f"{label} at {clock.both(ns)}",
-                text=f"{label} {clock.label(ns)}",
-            )
+    rev, rec_rev = ap.revocation_ns, ap.recorded_revocation_ns
+    close = rev is not None and rec_rev is not None and abs(rev - rec_rev) <= 1e9
+    marks: list[tuple[int | None, str, str, bool]] = [
+        (rec_rev, "recorded revocation", "square", not close),
+        (rev, "revocation", "diamond", True),
+    ]
+    for ns, label, shape, with_text in marks:
+        if ns is None:
+            continue
+        k = _tick_at(tl, ns)
+        text = f"{label} {clock.label(ns)}"
+        if close and shape == "diamond" and rec_rev is not None:
+            text += f" (recorded {clock.label(rec_rev)})"
+        ax.marker(
+            float(_col(tl, "dist_to_go_m", n)[k]),
+            float(_col(tl, "u_mps", n)[k]),
+            shape=shape,
+            size=6 if shape == "diamond" else 5,
+            fill="#000000" if shape == "diamond" else "#555555",
+            title=f"{label} at {clock.both(ns)}",
+            text=text if with_text else "",
+        )
     cap = Markup(
         "The paper's Fig. 2 for this approach: speed against the distance still to go to the stop bar "
         "(by the belief ŝ). Green: states from which the fallback (t_r = {} s, then {} m/s²) stops "

@@ -76,7 +76,7 @@ def make_s3_result(
     if duration_s > 60:
         u = u * (1.0 + 0.25 * np.sin(t / 40.0))
     s_true = np.concatenate([[0.0], np.cumsum(u[:-1] * 0.1)])
-    bias = 0.7 + 0.02 * t
+    bias = 0.7 + 0.02 * (t % 300.0 if duration_s > 60 else t)
     s_hat = s_true + bias + rng.normal(0, 0.05, n)
     gnss = s_true + rng.normal(0, 1.5, n)
     lidar = s_true + rng.normal(0, 0.2, n)
