@@ -1054,6 +1054,10 @@ def _fig_admissibility(result: AuditResult, ap: ApproachResult) -> _Figure | Non
     d_max = float(np.nanmax(d[ok]))
     d_min = min(float(np.nanmin(d[ok])), -10.0)
     d_min = max(d_min, -0.35 * max(d_max, 10.0))
+    dtg_all = _col(tl, "dist_to_go_m", n)
+    for ns in (ap.revocation_ns, ap.recorded_revocation_ns):
+        if ns is not None and math.isfinite(dtg_all[_tick_at(tl, ns)]):
+            d_min = min(d_min, float(dtg_all[_tick_at(tl, ns)]) - 5.0)
     u_max = max(float(np.nanmax(u[ok])) * 1.15, 2.0)
     a_dec, t_r = cfg.a_dec_mps2, cfg.t_r_s
     ax = Axes(
@@ -1332,6 +1336,8 @@ def _fig_availability(result: AuditResult, rows: Sequence[_FindingRow]) -> _Figu
         if not parts:
             ax.text(0.0, i + 0.62, "  channel absent", data=True)
             continue
+        if not any(bool(np.any(mask)) for mask, _, _, _ in parts):
+            ax.text(0.0, i + 0.62, "  never " + parts[0][3], data=True)
         for mask, color, pat, label in parts:
             runs = svg.mask_runs(t, mask, px_s)
             lab = label if label not in seen and runs else ""

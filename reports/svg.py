@@ -572,8 +572,11 @@ class Axes:
         else:
             geo = f'<path d="M{_num(px)} {_num(py - s)}l{_num(s)} {_num(s)}l{_num(-s)} {_num(s)}l{_num(-s)} {_num(-s)}z"/>'
         t = f"<title>{esc(title)}</title>" if title else ""
+        fits = px + s + 2 + 7.2 * len(text) <= self.width - 2
+        tx, anchor = (px + s + 2, "start") if fits else (px - s - 2, "end")
         label = (
-            f'<text x="{_num(px + s + 2)}" y="{_num(py - s - 3)}" class="lbl">{esc(text)}</text>'
+            f'<text x="{_num(tx)}" y="{_num(py - s - 3)}" text-anchor="{anchor}" '
+            f'class="lbl">{esc(text)}</text>'
             if text
             else ""
         )

@@ -300,3 +300,33 @@ def test_nice_ticks() -> None:
     assert svg.nice_ticks(0, 30, 6) == [0, 5, 10, 15, 20, 25, 30]
     assert svg.nice_ticks(0, 1.05, 5) == pytest.approx([0, 0.25, 0.5, 0.75, 1.0])
     assert svg.esc('<a href="x">') == "&lt;a href=&quot;x&quot;&gt;"
+
+
+SAMPLE_S3 = Path(__file__).resolve().parents[2] / "sample_logs" / "S3_eco_only.mcap"
+
+
+@pytest.mark.skipif(not SAMPLE_S3.exists(), reason="sample_logs/S3_eco_only.mcap not generated yet")
+def test_real_s3_sample_narrative() -> None:
+    import readers
+    from erl_audit.audit import audit
+    from erl_audit.config import AuditConfig
+
+    result = audit(readers.open_log(SAMPLE_S3), AuditConfig())
+    ap = result.approaches[0]
+    assert ap.trigger_ns is not None and ap.counterfactual is not None
+    cf, rec = ap.counterfactual, ap.recorded
+    assert cf.clearance_m is not None
+    page = render_report(result)
+    narr = " ".join(_parse(page).by_class["narr"]).replace("\u202f", " ")
+    trig = f"{result.seconds(ap.trigger_ns):.1f} s"
+    assert abs(float(trig[:-2]) - 12.3) <= 0.5  # Table I row S3
+    assert f"at {trig} (" in narr
+    assert "the semantic residual" in narr and "timing mismatch" in narr
+    assert "the SPaT moved the green from 15.0 s to 25.0 s" in narr
+    assert "a missed revocation" in narr
+    assert "ran the red light" in narr and rec.ran_red
+    assert f"clearance {cf.clearance_m:+.1f} m against" in narr
+    assert (
+        f"using {cf.energy_traction_kj:.1f} kJ instead of {rec.energy_traction_kj:.1f} kJ" in narr
+    )
+    assert abs(cf.clearance_m - 15.0) <= 5.0 and abs(cf.energy_traction_kj - 45.8) <= 4.6
