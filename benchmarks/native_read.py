@@ -6,7 +6,9 @@ times, medians of ``--repeat`` runs, warm cache:
 
 - raw: ``mcap.stream_reader.StreamReader(f).records`` iterated, nothing decoded;
 - engine: ``readers._mcap_io.read_mcap_content`` (records, CRCs, JSON decode, numpy columns);
-- read_mcap: the above plus DriveLog construction and validation.
+- read_mcap: the above plus DriveLog construction and validation;
+- read + audit: ``read_mcap`` then ``erl_audit.audit.audit`` (the later issue's criterion:
+  at most 1.5x raw).
 
 Usage: ``.venv/bin/python benchmarks/native_read.py [--seconds 3600] [--repeat 3] [--out F]``
 """
@@ -117,10 +119,14 @@ def main() -> None:
         t_raw = _median(lambda: _raw(path), args.repeat)
         t_eng = _median(lambda: read_mcap_content(path), args.repeat)
         t_full = _median(lambda: read_mcap(path), args.repeat)
+        from erl_audit.audit import audit
+
+        t_audit = _median(lambda: audit(read_mcap(path)), args.repeat)
         for label, sec in (
             ("raw StreamReader", t_raw),
             ("engine (decoded columns)", t_eng),
             ("read_mcap (DriveLog)", t_full),
+            ("read_mcap + audit", t_audit),
         ):
             print(
                 f"{label:26s} {sec:6.2f} s  {n_msgs / sec / 1e3:7.0f}k msg/s  {sec / t_raw:5.2f}x raw"

@@ -438,22 +438,23 @@ class _Scan:
             recs.release()
         self.chunks_ok += 1
         if plausible:
-            self._good_time(end)
+            self._good_time(start, end)
         self._flush_full()
 
-    def _good_time(self, t: int) -> None:
+    def _good_time(self, start: int, end: int) -> None:
+        """Intact data spanning [start, end] was read: it bounds the losses before it."""
         for loss in self._loss_waiting_t_end:
-            if loss.t_end is None or loss.t_end > t:
-                loss.t_end = t
+            if loss.t_end is None:
+                loss.t_end = start
         self._loss_waiting_t_end.clear()
-        self.last_good_t = t if self.last_good_t is None else max(self.last_good_t, t)
+        self.last_good_t = end if self.last_good_t is None else max(self.last_good_t, end)
 
     def _add_loss(self, loss: _Loss) -> None:
-        # the chunk header's time range is not CRC-checked: keep it only when consistent
-        lo = self.last_good_t
-        if loss.t_start is None or (lo is not None and loss.t_start < lo):
-            loss.t_start = lo
-        if loss.kind in ("chunk", "unreadable"):
+        """Record a loss; without a (plausible) time range of its own, it spans from the last
+        intact data before it to the first intact data after it (None: the end of the log)."""
+        if loss.t_start is None:
+            loss.t_start = self.last_good_t
+        if loss.t_end is None and loss.kind in ("chunk", "unreadable"):
             self._loss_waiting_t_end.append(loss)
         self.losses.append(loss)
 
@@ -592,7 +593,7 @@ class _Scan:
                 pending[1].append(lt)
             else:
                 self._other_message(cid, data, 22, len(data), lt)
-            self._good_time(min(lt, _INT64_MAX))
+            self._good_time(min(lt, _INT64_MAX), min(lt, _INT64_MAX))
         elif op == OP_SCHEMA:
             self._schema(body)
         elif op == OP_CHANNEL:

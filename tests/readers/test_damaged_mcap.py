@@ -11,13 +11,14 @@ import struct
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk
-from mcap.writer import IndexType, Writer
+from mcap.writer import CompressionType, IndexType, Writer
 
 from erl_audit.errors import InputError
 from erl_audit.model import DriveLog, QualityIssue
@@ -171,7 +172,9 @@ def test_broken_chunk_length_resynchronises_on_the_next_chunk(
     assert_rows(log, total(chunks, lambda c: c is not bad))
     salvage = log.meta.extra["salvage"]
     assert salvage["messages_lost"] == bad.n  # type: ignore[index]  # from the statistics
-    assert len(corruption(log)) == 1
+    (issue,) = corruption(log)
+    # the broken header gives no time range: the loss spans the intact data around it
+    assert (issue.t_start_ns, issue.t_end_ns) == (chunks[1].t_end, chunks[3].t_start)
 
 
 def test_missing_summary_loses_nothing(tmp_path: Path, good_mcap: Path) -> None:
@@ -188,19 +191,11 @@ def test_missing_summary_loses_nothing(tmp_path: Path, good_mcap: Path) -> None:
     assert issue.severity == "minor" and "no message lost" in issue.detail
 
 
-def test_valid_file_without_summary_is_streamed_silently(tmp_path: Path, good_mcap: Path) -> None:
-    plain = tmp_path / "plain.mcap"
-    with good_mcap.open("rb") as src, plain.open("wb") as dst:
+def rewrite(good: Path, out: Path, **options: Any) -> Path:
+    """The same messages written by the mcap library's own Writer with other options."""
+    with good.open("rb") as src, out.open("wb") as dst:
         reader = make_reader(src)
-        writer = Writer(
-            dst,
-            index_types=IndexType.NONE,
-            repeat_channels=False,
-            repeat_schemas=False,
-            use_statistics=False,
-            use_summary_offsets=False,
-            chunk_size=8192,
-        )
+        writer = Writer(dst, **options)
         writer.start()
         for m in reader.iter_metadata():
             writer.add_metadata(m.name, m.metadata)
@@ -216,11 +211,63 @@ def test_valid_file_without_summary_is_streamed_silently(tmp_path: Path, good_mc
                 ids[channel.id], message.log_time, message.data, message.publish_time
             )
         writer.finish()  # type: ignore[no-untyped-call]
+    return out
+
+
+def test_valid_file_without_summary_is_streamed_silently(tmp_path: Path, good_mcap: Path) -> None:
+    plain = rewrite(
+        good_mcap,
+        tmp_path / "plain.mcap",
+        index_types=IndexType.NONE,
+        repeat_channels=False,
+        repeat_schemas=False,
+        use_statistics=False,
+        use_summary_offsets=False,
+        chunk_size=8192,
+    )
     log = read_mcap(plain)
     ref = read_mcap(good_mcap)
     assert log.quality == ()
     assert log.message_count == ref.message_count
     assert log.meta.log_id == "drive-001"
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"compression": CompressionType.LZ4},
+        {"compression": CompressionType.NONE, "chunk_size": 4096},
+        {"use_chunking": False},
+    ],
+    ids=["lz4", "uncompressed", "unchunked"],
+)
+def test_other_layouts_read_the_same(
+    tmp_path: Path, good_mcap: Path, options: dict[str, Any]
+) -> None:
+    log = read_mcap(rewrite(good_mcap, tmp_path / "other.mcap", **options))
+    ref = read_mcap(good_mcap)
+    assert log.quality == ()
+    for name, table in ref.channels.items():
+        for col, values in table.items():
+            np.testing.assert_array_equal(log[name][col], values)
+
+
+def test_truncated_unchunked_file_keeps_every_whole_message(
+    tmp_path: Path, good_mcap: Path
+) -> None:
+    plain = rewrite(good_mcap, tmp_path / "plain.mcap", use_chunking=False)
+    data = plain.read_bytes()
+    cut = len(data) // 2
+    (tmp_path / "cut.mcap").write_bytes(data[:cut])
+    expected = 0  # messages whose record ends before the cut (walk the record framing)
+    off = 8
+    while off + 9 <= cut:
+        opcode, length = struct.unpack_from("<BQ", data, off)
+        off += 9 + length
+        expected += opcode == 0x05 and off <= cut
+    log = read_mcap(tmp_path / "cut.mcap")
+    assert log.meta.extra["salvage"]["messages_recovered"] == expected  # type: ignore[index]
+    assert expected > 1000
 
 
 def test_unreadable_files_raise_input_error(tmp_path: Path, good_mcap: Path) -> None:
