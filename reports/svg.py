@@ -574,8 +574,9 @@ class Axes:
         t = f"<title>{esc(title)}</title>" if title else ""
         fits = px + s + 2 + 7.2 * len(text) <= self.width - 2
         tx, anchor = (px + s + 2, "start") if fits else (px - s - 2, "end")
+        ty = py - s - 3 if py - s - 3 >= self.top + 13 else py + s + 14
         label = (
-            f'<text x="{_num(tx)}" y="{_num(py - s - 3)}" text-anchor="{anchor}" '
+            f'<text x="{_num(tx)}" y="{_num(ty)}" text-anchor="{anchor}" '
             f'class="lbl">{esc(text)}</text>'
             if text
             else ""

@@ -330,3 +330,44 @@ def test_real_s3_sample_narrative() -> None:
         f"using {cf.energy_traction_kj:.1f} kJ instead of {rec.energy_traction_kj:.1f} kJ" in narr
     )
     assert abs(cf.clearance_m - 15.0) <= 5.0 and abs(cf.energy_traction_kj - 45.8) <= 4.6
+
+
+def _as_2d(res: AuditResult) -> AuditResult:
+    """The fixture turned into a 2-D log without a route (positions on a 30° line)."""
+    from dataclasses import replace as dc_replace
+
+    from erl_audit.model import DriveLog
+
+    c, s_ = np.cos(np.pi / 6), np.sin(np.pi / 6)
+    chans: dict[str, dict[str, np.ndarray]] = {}
+    for name, tb in res.log.channels.items():
+        cols = {k: np.asarray(v) for k, v in tb.items()}
+        if "s_m" in cols:
+            s = cols.pop("s_m")
+            cols["x_m"], cols["y_m"] = s * c, s * s_
+        chans[name] = cols
+    log = DriveLog(chans, dc_replace(res.log.meta, route=None), res.log.quality)
+    s_hat = np.asarray(res.timeline["s_hat_m"], dtype=np.float64)
+    nan = np.full(len(s_hat), np.nan)
+    tl = res.timeline.with_columns(
+        x_hat_m=s_hat * c, y_hat_m=s_hat * s_, s_hat_m=nan, dist_to_go_m=nan
+    )
+    aps = tuple(dc_replace(a, stop_bar=None) for a in res.approaches)
+    return dc_replace(res, log=log, timeline=tl, approaches=aps)
+
+
+def test_two_d_log_gets_a_plan_view_and_no_admissibility_figure(s3_result: AuditResult) -> None:
+    page = render_report(_as_2d(s3_result))
+    assert "Positions, plan view (local ENU)" in page
+    assert 'id="fig-adm-1"' not in page
+    assert "Approach 1 — no stop bar" in page
+    assert 'id="fig-trust"' in page and 'id="fig-integrity"' in page
+
+
+def test_empty_timeline_still_renders(s3_result: AuditResult) -> None:
+    from dataclasses import replace as dc_replace
+
+    empty = s3_result.timeline.take(np.zeros(len(s3_result.timeline), dtype=bool))
+    page = render_report(dc_replace(s3_result, timeline=empty, approaches=()))
+    assert "The audit produced no ticks" in page
+    assert "<svg" not in page
