@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from erl_audit.errors import ErlAuditError, UsageError
+from erl_audit.fleet import LogSummary
 
 EXIT_OK, EXIT_FINDINGS, EXIT_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 
@@ -244,54 +245,102 @@ def find_logs(paths: Sequence[Path]) -> list[Path]:
     return out
 
 
-@dataclass(frozen=True)
-class LogSummary:
-    """One audited log, as the CLI prints it and the fleet index lists it."""
-
-    path: str
-    log_id: str
-    scenario: str
-    variant: str
-    verdict: str
-    trigger_s: float | None
-    clearance_m: float | None
-    energy_kj: float | None
-    gated_from: str  # "recorded" or "counterfactual": whose metrics the row shows
-    worst: str
-    out_dir: str
-    error: str = ""
-
-
 def summarize(result: Any, path: Path, out_dir: Path) -> LogSummary:
-    ap = result.approaches[0]
-    start = result.start_ns
-    # the ERL-gated drive: the recorded one when the vehicle was gated, else the counterfactual
-    use_cf = ap.counterfactual is not None and ap.outcome not in ("confirmed", "none")
-    d = ap.counterfactual if use_cf else ap.recorded
-    return LogSummary(
-        path=str(path),
-        log_id=result.log.meta.log_id,
-        scenario=result.log.meta.scenario,
-        variant=result.log.meta.variant,
-        verdict=result.verdict,
-        trigger_s=None if ap.trigger_ns is None else (ap.trigger_ns - start) / 1e9,
-        clearance_m=d.clearance_m,
-        energy_kj=d.energy_traction_kj,
-        gated_from="counterfactual" if use_cf else "recorded",
-        worst=result.worst(),
-        out_dir=str(out_dir),
+    """The fleet summary of one audit, built from its ``audit.json`` dictionary (a skipped
+    log's summary is built the same way from the file, so both are identical)."""
+    from erl_audit.fleet import summarize_audit
+    from erl_audit.output import result_dict
+
+    return summarize_audit(result_dict(result), path=path, out_dir=out_dir)
+
+
+#: every output file a log folder can hold
+_OUTPUT_NAMES = ("audit.json", "timeline.parquet", "report.html", "audit.rrd")
+
+
+def _wanted_outputs(opts: AuditOptions) -> tuple[str, ...]:
+    return tuple(
+        n
+        for n in _OUTPUT_NAMES
+        if (n != "report.html" or opts.html) and (n != "audit.rrd" or opts.rrd)
     )
 
 
-def process_log(path: Path, opts: AuditOptions) -> LogSummary:
-    """Read, audit and write every output of one log (the unit of work of a fleet run)."""
-    from erl_audit.audit import audit
-    from erl_audit.output import write_core_outputs
+def _file_sha(path: Path | None) -> str | None:
+    from erl_audit.fleet import input_sha256
 
+    return None if path is None or not path.exists() else input_sha256(path)
+
+
+def _current_audit(
+    folder: Path, job_key: dict[str, Any], config: dict[str, Any], wanted: Sequence[str]
+) -> dict[str, Any] | None:
+    """The previous audit.json in ``folder`` when it is current: same input bytes, mapping
+    and route (job.json), same configuration and tool version (the audit.json manifest) and
+    every wanted output present; else None."""
+    from erl_audit import __version__
+    from erl_audit.fleet import JOB_FILE, read_json
+
+    job = read_json(folder / JOB_FILE)
+    aud = read_json(folder / "audit.json")
+    if job is None or aud is None or any(job.get(k) != v for k, v in job_key.items()):
+        return None
+    man = aud.get("manifest")
+    if not isinstance(man, dict) or man.get("config") != config:
+        return None
+    if man.get("tool_version") != __version__:
+        return None
+    if any(not (folder / n).is_file() for n in wanted):
+        return None
+    return aud
+
+
+def process_log(task: Any, opts: AuditOptions) -> LogSummary:
+    """Read, audit and write every output of one log (the unit of work of a fleet run).
+
+    ``task`` is an :class:`erl_audit.fleet.FleetTask`: fresh outputs go to its staging
+    folder (the driver moves them into place); when ``task.previous`` holds a current audit
+    of the same input and config, nothing is redone (unless ``--force``).
+    """
+    import json
+    import time
+
+    from erl_audit import __version__
+    from erl_audit.audit import audit
+    from erl_audit.fleet import config_sha256, input_sha256, summarize_audit, write_job_file
+    from erl_audit.output import result_dict, write_core_outputs
+
+    t0 = time.perf_counter()
+    path = Path(task.path)
     config = load_config(opts.config_path)
+    cfg_dict: dict[str, Any] = json.loads(json.dumps(config.to_dict()))
+    wanted = _wanted_outputs(opts)
+    if not path.exists():
+        from erl_audit.errors import InputError
+
+        raise InputError(f"Log {str(path)!r} does not exist.")
+    job_key: dict[str, Any] = {
+        "source": str(path),
+        "input_sha256": input_sha256(path),
+        "mapping_sha256": _file_sha(opts.mapping),
+        "route_sha256": _file_sha(opts.route),
+    }
+    if task.previous is not None and not opts.force:
+        prev = Path(task.previous)
+        aud = _current_audit(prev, job_key, cfg_dict, wanted)
+        if aud is not None:
+            present = tuple(n for n in _OUTPUT_NAMES if (prev / n).is_file())
+            return summarize_audit(
+                aud,
+                path=path,
+                out_dir=prev,
+                status="skipped",
+                outputs=present,
+                job_s=time.perf_counter() - t0,
+            )
     log = open_log(path, opts.mapping, opts.route)
     result = audit(log, config)
-    folder = write_core_outputs(result, opts.out)
+    folder = write_core_outputs(result, task.staging)
     if opts.html:
         from reports.html import write_report
 
@@ -304,7 +353,22 @@ def process_log(path: Path, opts: AuditOptions) -> LogSummary:
         from reports.rerun_log import stream_to
 
         stream_to(result, opts.connect)
-    return summarize(result, path, folder)
+    write_job_file(
+        folder,
+        {
+            **job_key,
+            "tool_version": __version__,
+            "config_sha256": config_sha256(cfg_dict),
+            "outputs": list(wanted),
+        },
+    )
+    return summarize_audit(
+        result_dict(result),
+        path=path,
+        out_dir=folder,
+        outputs=wanted,
+        job_s=time.perf_counter() - t0,
+    )
 
 
 def _fmt(v: float | None, spec: str, na: str = "N/A") -> str:
@@ -339,7 +403,46 @@ def _fails(worst: str, fail_on: str) -> bool:
     return fail_on != "never" and SEVERITY_RANK[worst] >= SEVERITY_RANK[fail_on]
 
 
+def _fleet_root(paths: Sequence[Path]) -> Path | None:
+    """The folder log paths are shown relative to (disambiguating equal log ids)."""
+    import os
+
+    dirs = [str(p.resolve() if p.is_dir() else p.resolve().parent) for p in paths]
+    try:
+        return Path(os.path.commonpath(dirs)) if dirs else None
+    except ValueError:
+        return None
+
+
+def _ignored_files(inputs: Sequence[Path], logs: Sequence[Path], out: Path) -> list[str]:
+    """Files under the input folders that are not logs (nor inside one): listed, not audited."""
+    import os
+
+    skip = [p.resolve() for p in logs] + [out]
+    found: list[str] = []
+    for d in inputs:
+        if not d.is_dir():
+            continue
+        root = d.resolve()
+        for dirpath, dirnames, filenames in os.walk(root):
+            here = Path(dirpath)
+            dirnames[:] = sorted(
+                x
+                for x in dirnames
+                if not x.startswith(".") and not any((here / x) == s for s in skip)
+            )
+            for f in sorted(filenames):
+                q = here / f
+                if not f.startswith(".") and q not in skip:
+                    found.append(q.relative_to(root).as_posix())
+    return found
+
+
 def cmd_audit(ns: argparse.Namespace) -> int:
+    from functools import partial
+
+    from erl_audit import fleet
+
     opts = AuditOptions(
         paths=tuple(ns.paths),
         out=ns.out,
@@ -355,16 +458,52 @@ def cmd_audit(ns: argparse.Namespace) -> int:
         force=ns.force,
         connect=ns.connect,
     )
+    if opts.jobs < 0:
+        raise UsageError(f"--jobs must be 0 (one per core) or more, got {opts.jobs}.")
     load_config(opts.config_path)  # a bad config fails once, before any work
-    paths = find_logs(opts.paths)
     opts.out.mkdir(parents=True, exist_ok=True)
-    from erl_audit.fleet import run_fleet
+    out = opts.out.resolve()
+    # never audit this run's own output folder
+    paths = [p for p in find_logs(opts.paths) if not p.resolve().is_relative_to(out)]
+    if not paths:
+        raise UsageError(f"Found no drive logs outside the output folder {str(opts.out)!r}.")
+    tasks = fleet.plan_tasks(paths, out)
+    engine = "serial" if opts.engine == "local" and len(tasks) == 1 else opts.engine
+    stats = fleet.FleetStats()
+    executor = fleet.make_executor(engine, opts.jobs, opts.scheduler)
+    try:
+        rows = fleet.run_fleet(
+            tasks,
+            partial(process_log, opts=opts),
+            executor,
+            lambda t, fail: fleet.failed_summary(t.path, fail.message, fail.kind),
+            stats=stats,
+        )
+    finally:
+        executor.close()
+    rows = fleet.assign_folders(rows, out, _fleet_root(opts.paths))
+    fleet.write_tables(rows, out)
+    ignored = _ignored_files(opts.paths, paths, out)
+    from reports.fleet_html import write_index
 
-    rows = run_fleet(paths, opts, process_log)
+    write_index(
+        rows, out / "index.html", ignored=ignored, engine=executor.name, workers=executor.workers
+    )
     print(table_i(rows))
+    n_skip = sum(1 for r in rows if r.status == "skipped")
     failed = [r for r in rows if r.error]
-    if len(paths) == 1 and failed:
+    print(
+        f"{len(rows) - n_skip - len(failed)} audited, {n_skip} unchanged (skipped), "
+        f"{len(failed)} failed; {len(ignored)} other file(s) ignored; "
+        f"fleet index: {out / 'index.html'}",
+        file=sys.stderr,
+    )
+    for tb in stats.tracebacks:
+        print(tb, file=sys.stderr)
+    if len(paths) == 1 and failed and failed[0].error_kind == "input":
         raise_input(failed[0].error)
+    if stats.internal:
+        return EXIT_INTERNAL
     bad = any(_fails(r.worst, opts.fail_on) for r in rows if not r.error)
     return EXIT_FINDINGS if failed or bad else EXIT_OK
 
@@ -449,11 +588,68 @@ def cmd_config(ns: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def cmd_sweep(ns: argparse.Namespace) -> int:
-    from erl_audit.sweep import run_sweep_cli
+def sweep_one(task: Any) -> Any:
+    """Read one log once and audit it at every grid point (the unit of work of a sweep;
+    ``task`` is an :class:`erl_audit.sweep.SweepTask`)."""
+    from erl_audit.sweep import sweep_result
 
-    code: int = run_sweep_cli(ns)
-    return code
+    log = open_log(Path(task.path), task.mapping, task.route)
+    return sweep_result(log, task.path, load_config(task.config_path), task.points)
+
+
+def cmd_sweep(ns: argparse.Namespace) -> int:
+    import os
+
+    from erl_audit import fleet, sweep
+
+    base = load_config(ns.config)
+    points = sweep.parse_grid(ns.grid, base)
+    out: Path = ns.out
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [Path(os.path.abspath(p)) for p in find_logs(ns.paths)]
+    tasks = [sweep.SweepTask(p, tuple(points), ns.config, ns.mapping, ns.route) for p in paths]
+    engine = "serial" if len(tasks) == 1 else "local"
+    executor = fleet.make_executor(engine, ns.jobs)
+    stats = fleet.FleetStats()
+    try:
+        results = fleet.run_fleet(
+            tasks,
+            sweep_one,
+            executor,
+            lambda t, fail: sweep.SweepLogResult(str(t.path), t.path.name, "", error=fail.message),
+            desc="sweeping",
+            stats=stats,
+        )
+    finally:
+        executor.close()
+    summary = sweep.aggregate(results, points)
+    fleet.write_parquet(sweep.sweep_table(summary, points), out / "sweep.parquet")
+    fleet.write_parquet(sweep.sweep_detail_table(results, points), out / "sweep_approaches.parquet")
+    from reports.fleet_html import write_sweep
+
+    write_sweep(summary, points, results, out / "sweep.html", base=base)
+    keys = list(points[0])
+    head = "  ".join(f"{k:>10}" for k in keys)
+    print(f"{head}  required  before_bar  missed  late  spurious  prevented  ΔE [kJ]")
+    for s in summary:
+        vals = "  ".join(f"{s[k]!s:>10}" for k in keys)
+        print(
+            f"{vals}  {s['required']:>8}  {s['before_bar']:>10}  {s['missed']:>6}  {s['late']:>4}  "
+            f"{s['spurious']:>8}  {s['hazards_prevented']:>9}  {s['energy_delta_kj']:>7.1f}"
+        )
+    failed = [r for r in results if r.error]
+    for r in failed:
+        print(f"ERROR {r.path}: {r.error}", file=sys.stderr)
+    for tb in stats.tracebacks:
+        print(tb, file=sys.stderr)
+    print(
+        f"{len(results) - len(failed)} log(s) swept over {len(points)} point(s), "
+        f"{len(failed)} failed; {out / 'sweep.html'}",
+        file=sys.stderr,
+    )
+    if stats.internal:
+        return EXIT_INTERNAL
+    return EXIT_FINDINGS if failed else EXIT_OK
 
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
