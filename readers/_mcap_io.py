@@ -576,6 +576,11 @@ class _Scan:
         for cid in list(self.pend):
             self._flush(cid)
 
+    def _crc_upto(self, off: int) -> int:
+        """CRC32 of the file's first ``off`` bytes, without copying them."""
+        with memoryview(self.mm) as whole, whole[:off] as head:
+            return zlib.crc32(head)
+
     def _record(self, op: int, body: memoryview, off: int, length: int) -> None:
         if op == OP_CHUNK:
             self._chunk(body, off, length)
@@ -611,7 +616,7 @@ class _Scan:
         elif op == OP_DATA_END:
             self.data_end = True
             (crc,) = _U32.unpack_from(body, 0)
-            if crc != 0 and zlib.crc32(self.mm[:off]) != crc and not self.losses:
+            if crc != 0 and not self.losses and self._crc_upto(off) != crc:
                 self.losses.append(
                     _Loss(
                         "data_crc",

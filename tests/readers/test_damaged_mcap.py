@@ -315,3 +315,14 @@ def test_random_byte_flips_never_raise_anything_but_input_error(
 def _xor(d: bytearray, pos: int) -> bytearray:
     d[pos] ^= 0xFF
     return d
+
+
+def test_damage_outside_chunks_is_caught_by_the_data_section_crc(
+    tmp_path: Path, good_mcap: Path
+) -> None:
+    chunks = chunk_map(good_mcap)
+    after = chunks[4].end + 20  # inside the message index records that follow chunk 4
+    log = read_mcap(damaged(tmp_path, good_mcap, "index.mcap", lambda d: _xor(d, after)))
+    assert_rows(log, total(chunks))  # nothing lost
+    (issue,) = corruption(log)
+    assert issue.severity == "minor" and "data section failed its CRC" in issue.detail
