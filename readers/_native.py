@@ -376,3 +376,13 @@ def meta_fields(rec: Mapping[str, Any], where: str) -> dict[str, Any]:
             raise InputError(f"{where}: metadata 'extra' must be an object.")
         out["extra"] = dict(extra)
     return out
+
+
+def checked_route(route: object) -> Route:
+    """A route option must already be a Route (route files are read by the route reader)."""
+    if not isinstance(route, Route):
+        raise InputError(
+            f"The route option must be a loaded Route, not {type(route).__name__} {route!r}; "
+            "read the route file first."
+        )
+    return route

@@ -36,6 +36,7 @@ from erl_audit.model import (
     QualityIssue,
     Route,
 )
+from readers import _native
 from readers._native import meta_fields, metadata_record
 
 __all__ = ["METADATA_FILE", "is_csv_log", "read_csv", "write_csv"]
@@ -282,7 +283,7 @@ def read_csv(
         digest.update(data)
     extra = dict(fields.pop("extra", {}))
     if route is not None:
-        fields["route"] = route
+        fields["route"] = _native.checked_route(route)
     if ignored:
         extra["ignored_columns"] = ignored
     meta = LogMeta(

@@ -29,7 +29,7 @@ import orjson
 
 from erl_audit.errors import InputError
 from erl_audit.model import CHANNELS, ChannelSpec, DriveLog, LogMeta, Route
-from readers import _mcap_io
+from readers import _mcap_io, _native
 from readers._mcap_io import I64, ChannelDecoder, Columns, DecoderFactory, McapChannel
 from readers._native import (
     DEFAULT_TOPICS,
@@ -246,7 +246,7 @@ def read_mcap(
         fields = meta_fields(strings_to_record(raw, where), where)
     extra = dict(fields.pop("extra", {}))
     if route is not None:
-        fields["route"] = route
+        fields["route"] = _native.checked_route(route)
     if content.undecoded:
         extra["undecoded_topics"] = content.undecoded
     if content.quality and any(q.kind == "corruption" for q in content.quality):
