@@ -21,20 +21,11 @@ import numpy as np
 from erl_audit.audit import audit
 from erl_audit.config import AuditConfig
 from erl_audit.result import AuditResult
-from erl_audit.simulate import SCENARIOS, VARIANTS, simulate
+from erl_audit.simulate import PAPER_TABLE_I, SCENARIOS, VARIANTS, simulate
 
 NS = 1_000_000_000
 
-#: Table I: trigger [s] (None: N/A), clearance [m], energy [kJ]
-TARGETS: dict[str, tuple[float | None, float, float]] = {
-    "S0": (None, -55.0, 60.9),
-    "S1": (None, -25.3, 54.5),
-    "S2": (None, -64.6, 63.0),
-    "S3": (12.3, 15.0, 45.8),
-    "S5": (10.2, 33.2, 42.0),
-    "S7": (8.2, 50.3, 38.5),
-    "S8": (8.3, 49.4, 38.7),
-}
+TARGETS = PAPER_TABLE_I
 
 
 @dataclass(frozen=True)

@@ -407,31 +407,23 @@ def _validate(spec: ChannelSpec, cols: dict[str, np.ndarray], issues: list[Quali
                     )
                 )
                 out[c.name] = np.where(inf, np.nan, v)
-    if "phase" in out:
-        allowed = PHASES
-        unknown = ~np.isin(out["phase"], allowed)
-        if unknown.any():
-            issues.append(
-                QualityIssue(
-                    name,
-                    "unknown_value",
-                    int(unknown.sum()),
-                    f"{int(unknown.sum())} phase value(s) not in {allowed} read as 'unknown'",
+    for col, allowed, fallback, what in (
+        ("phase", PHASES, "unknown", "phase"),
+        ("mode", MODES, "manual", "control mode"),
+    ):
+        if col in out:
+            unknown = ~np.isin(out[col], allowed)
+            if unknown.any():
+                k = int(unknown.sum())
+                issues.append(
+                    QualityIssue(
+                        name,
+                        "unknown_value",
+                        k,
+                        f"{k} {what} value(s) not in {allowed} read as {fallback!r}",
+                    )
                 )
-            )
-            out["phase"] = np.where(unknown, "unknown", out["phase"])
-    if "mode" in out:
-        unknown = ~np.isin(out["mode"], MODES)
-        if unknown.any():
-            issues.append(
-                QualityIssue(
-                    name,
-                    "unknown_value",
-                    int(unknown.sum()),
-                    f"{int(unknown.sum())} control mode value(s) not in {MODES} read as 'manual'",
-                )
-            )
-            out["mode"] = np.where(unknown, "manual", out["mode"])
+                out[col] = np.where(unknown, fallback, out[col])
     t = out["t_ns"]
     backwards = int(np.count_nonzero(np.diff(t) < 0))
     if backwards:

@@ -478,3 +478,15 @@ def simulate(
         trig_k = -(-(trig_ns - t0) // step)  # first fast step at or after the revocation
         drive = _drive(sc, p, trig_k, cfg)
     return _log(sc, variant, p, drive, noise, t0, seed, trig_ns)
+
+
+#: The paper's Table I (reference/table1.md): trigger [s] (None: N/A), clearance [m], energy [kJ].
+PAPER_TABLE_I: dict[str, tuple[float | None, float, float]] = {
+    "S0": (None, -55.0, 60.9),
+    "S1": (None, -25.3, 54.5),
+    "S2": (None, -64.6, 63.0),
+    "S3": (12.3, 15.0, 45.8),
+    "S5": (10.2, 33.2, 42.0),
+    "S7": (8.2, 50.3, 38.5),
+    "S8": (8.3, 49.4, 38.7),
+}

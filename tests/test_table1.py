@@ -17,21 +17,15 @@ import readers
 from erl_audit import AuditConfig
 from erl_audit.audit import audit
 from erl_audit.result import AuditResult, DriveMetrics
+from erl_audit.simulate import PAPER_TABLE_I
 
 SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
 NS = 1e9
 
-# id: (trigger s or None, clearance m, energy kJ)
-TABLE_I: dict[str, tuple[float | None, float, float]] = {
-    "S0": (None, -55.0, 60.9),
-    "S1": (None, -25.3, 54.5),
-    "S2": (None, -64.6, 63.0),
-    "S3": (12.3, 15.0, 45.8),
-    "S5": (10.2, 33.2, 42.0),
-    "S7": (8.2, 50.3, 38.5),
-    "S8": (8.3, 49.4, 38.7),
-}
-CASES = [(sid, v, fmt) for sid in TABLE_I for v in ("eco_only", "erl_gated") for fmt in ("mcap", "csv")]
+TABLE_I = PAPER_TABLE_I
+CASES = [
+    (sid, v, fmt) for sid in TABLE_I for v in ("eco_only", "erl_gated") for fmt in ("mcap", "csv")
+]
 
 
 def _path(sid: str, variant: str, fmt: str) -> Path:
@@ -72,7 +66,9 @@ def test_trigger_pattern_and_time(sid: str, variant: str, fmt: str) -> None:
 def _clearance_case(sid: str, variant: str, fmt: str) -> object:
     if sid == "S1":
         return pytest.param(
-            sid, variant, fmt,
+            sid,
+            variant,
+            fmt,
             marks=pytest.mark.xfail(
                 strict=True,
                 reason="S1 depends on the noise draw (table1.md); the sample seed halts 6.7 m "
