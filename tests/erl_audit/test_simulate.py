@@ -120,11 +120,14 @@ def test_kinematics_and_eco_law(eco: dict[str, DriveLog]) -> None:
     u, a, s = od.f("speed_mps"), od.f("accel_mps2"), tr.f("s_m")
     assert u[0] == 7.1
     # first command: (8.8235 − 7.1)/2 − 6e-5·1800·7.1/8 = 0.86176 − 0.09585
-    assert a[0] == pytest.approx(0.765915, abs=1e-6)
-    np.testing.assert_allclose(a, (U_REF - u) / 2.0 - 6.0e-5 * 1800.0 * u / 8.0, atol=1e-12)
+    # recorded values are rounded to the recorder's resolution (simulate._DECIMALS):
+    # positions 1 mm, speeds and accelerations 0.1 mm/s(²): errors up to half of that
+    q_m, q_u = 0.5e-3, 0.5e-4
+    assert a[0] == pytest.approx(0.765915, abs=q_u)
+    np.testing.assert_allclose(a, (U_REF - u) / 2.0 - 6.0e-5 * 1800.0 * u / 8.0, atol=q_u * (1 + 0.5 + 6.0e-5 * 1800.0 / 8.0))  # |∂a/∂u| = 0.5135
     dt = 0.02
-    np.testing.assert_allclose(np.diff(s), u[:-1] * dt + 0.5 * a[:-1] * dt * dt, atol=1e-12)
-    np.testing.assert_allclose(np.diff(u), a[:-1] * dt, atol=1e-12)
+    np.testing.assert_allclose(np.diff(s), u[:-1] * dt + 0.5 * a[:-1] * dt * dt, atol=2 * q_m + 2 * q_u * dt)
+    np.testing.assert_allclose(np.diff(u), a[:-1] * dt, atol=2 * q_u + q_u * dt)
     np.testing.assert_array_equal(tr.f("speed_mps"), u)
     assert pytest.approx(8.5915, abs=1e-4) == U_SS
     assert u[-1] == pytest.approx(U_SS, abs=1e-4)
@@ -136,7 +139,7 @@ def test_belief_drift(eco: dict[str, DriveLog]) -> None:
     log = eco["S0"]
     t = rel(log, log["belief"].t_ns)
     drift = log["belief"].f("s_m") - log["truth"].f("s_m")
-    assert drift[0] == pytest.approx(0.7, abs=1e-12)
+    assert drift[0] == pytest.approx(0.7, abs=1e-3)  # two values rounded to 1 mm
     # random walk of 0.1 m/s white noise at 50 Hz: std 0.1·sqrt(0.02·t) ≤ 0.078 m at 30 s
     assert np.max(np.abs(drift - (0.7 + 0.55 * t))) < 0.4
     slope = np.polyfit(t, drift, 1)[0]
@@ -215,7 +218,7 @@ def test_lead_and_priority_faults(eco: dict[str, DriveLog]) -> None:
     ld = log["lead"]
     t = rel(log, ld.t_ns)
     assert ld.f("gap_m")[0] == 55.0
-    np.testing.assert_allclose(ld.f("lead_speed_mps")[t < 5.95], U_REF, rtol=1e-12)
+    np.testing.assert_allclose(ld.f("lead_speed_mps")[t < 5.95], U_REF, atol=0.5e-4)  # 0.1 mm/s resolution
     braking = ld.f("lead_accel_mps2") < 0
     assert t[braking][0] == pytest.approx(6.0)
     # 8.8235 m/s at 3 m/s² stops after 2.94 s
@@ -272,7 +275,7 @@ def test_gated_fallback(eco: dict[str, DriveLog], gated_s3: DriveLog) -> None:
     for name in ("gnss", "lidar"):
         e_g = log[name].f("s_m") - s[::5]
         e_e = eco["S3"][name].f("s_m") - eco["S3"]["truth"].f("s_m")[::5]
-        np.testing.assert_allclose(e_g, e_e, atol=1e-9)
+        np.testing.assert_allclose(e_g, e_e, atol=2e-3)  # each side: two values rounded to 1 mm
 
 
 def test_gated_without_revocation_is_eco_only() -> None:
