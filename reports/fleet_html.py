@@ -59,7 +59,7 @@ table.sortable th{cursor:pointer}th[aria-sort=ascending]::after{content:" \\25B2
 .v-PASS{background:#d9ead3}.v-ERROR{background:#333;color:#fff;font-weight:bold}
 .err{color:#8b0000;font-size:.85em}.muted{color:#555;font-size:.85em}.zero{color:#999}
 .filters{margin:.6em 0}.filters label{margin-right:1.2em}.best{font-weight:bold;background:#e8f0fe}
-tr.hidden{display:none}code{font-size:.9em}
+tr.hidden{display:none}td.t{white-space:nowrap}code{font-size:.9em}
 @media print{.filters{display:none}body{margin:0}}
 """
 
@@ -100,8 +100,7 @@ def csp_for(page_body: str, scripts: Sequence[str]) -> str:
     return (
         "default-src 'none'; "
         f"style-src {style_src}; "
-        f"script-src {script_src}; img-src data:; base-uri 'none'; form-action 'none'; "
-        "frame-ancestors 'none'"
+        f"script-src {script_src}; img-src data:; base-uri 'none'; form-action 'none'"
     )
 
 
@@ -228,7 +227,7 @@ def _log_row(r: LogSummary, kinds: Sequence[str]) -> str:
         )
     cells.append(f"<td>{name}</td>")
     cells.append(
-        f'<td data-v="{r.start_ns if r.start_ns is not None else ""}">{_utc(r.start_ns)}</td>'
+        f'<td class="t" data-v="{r.start_ns if r.start_ns is not None else ""}">{_utc(r.start_ns)}</td>'
     )
     cells.append(f"<td>{esc(r.scenario)} {esc(r.variant)}</td>")
     for k in kinds:
