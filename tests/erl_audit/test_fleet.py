@@ -96,7 +96,7 @@ def test_logs_table(local_run: tuple[Path, int], fleet_dir: Path) -> None:
     assert failed.loc["empty.mcap", "error"] == (
         f"Log file {str(fleet_dir / 'empty.mcap')!r} is empty (0 bytes)."
     )
-    assert "damaged beyond use" in failed.loc["truncated.mcap", "error"]
+    assert "damaged beyond use" in str(failed.loc["truncated.mcap", "error"])
     assert (failed.verdict == "ERROR").all() and (failed.error_kind == "input").all()
     assert "notes.txt" not in " ".join(df.source_path)
 
