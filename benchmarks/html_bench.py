@@ -28,7 +28,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
     ap.add_argument("--seconds", type=float, default=3600.0, help="log duration (default 3600)")
     ap.add_argument("--repeat", type=int, default=3, help="render repetitions (default 3)")
-    ap.add_argument("--out", type=Path, default=REPO / "benchmarks" / "data", help="where to write the report")
+    ap.add_argument(
+        "--out", type=Path, default=REPO / "benchmarks" / "data", help="where to write the report"
+    )
     args = ap.parse_args(argv)
 
     t0 = time.perf_counter()
@@ -47,7 +49,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"ticks                 {len(result.timeline):>10,}")
     print(f"findings              {len(result.findings):>10,}")
     print(f"build AuditResult     {build_s:>10.3f} s (synthetic, not part of the report)")
-    print(f"render_report median  {statistics.median(times):>10.3f} s  (min {min(times):.3f}, n={len(times)})")
+    print(
+        f"render_report median  {statistics.median(times):>10.3f} s  (min {min(times):.3f}, n={len(times)})"
+    )
     print(f"report size           {size / 1024:>10.1f} KiB  -> {out}")
     for fid, s in zip(ids, svgs, strict=True):
         pts = max((d.count("L") for d in re.findall(r' d="([^"]*)"', s)), default=0)

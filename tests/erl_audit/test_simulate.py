@@ -124,9 +124,15 @@ def test_kinematics_and_eco_law(eco: dict[str, DriveLog]) -> None:
     # positions 1 mm, speeds and accelerations 0.1 mm/s(²): errors up to half of that
     q_m, q_u = 0.5e-3, 0.5e-4
     assert a[0] == pytest.approx(0.765915, abs=q_u)
-    np.testing.assert_allclose(a, (U_REF - u) / 2.0 - 6.0e-5 * 1800.0 * u / 8.0, atol=q_u * (1 + 0.5 + 6.0e-5 * 1800.0 / 8.0))  # |∂a/∂u| = 0.5135
+    np.testing.assert_allclose(
+        a,
+        (U_REF - u) / 2.0 - 6.0e-5 * 1800.0 * u / 8.0,
+        atol=q_u * (1 + 0.5 + 6.0e-5 * 1800.0 / 8.0),
+    )  # |∂a/∂u| = 0.5135
     dt = 0.02
-    np.testing.assert_allclose(np.diff(s), u[:-1] * dt + 0.5 * a[:-1] * dt * dt, atol=2 * q_m + 2 * q_u * dt)
+    np.testing.assert_allclose(
+        np.diff(s), u[:-1] * dt + 0.5 * a[:-1] * dt * dt, atol=2 * q_m + 2 * q_u * dt
+    )
     np.testing.assert_allclose(np.diff(u), a[:-1] * dt, atol=2 * q_u + q_u * dt)
     np.testing.assert_array_equal(tr.f("speed_mps"), u)
     assert pytest.approx(8.5915, abs=1e-4) == U_SS
@@ -218,7 +224,9 @@ def test_lead_and_priority_faults(eco: dict[str, DriveLog]) -> None:
     ld = log["lead"]
     t = rel(log, ld.t_ns)
     assert ld.f("gap_m")[0] == 55.0
-    np.testing.assert_allclose(ld.f("lead_speed_mps")[t < 5.95], U_REF, atol=0.5e-4)  # 0.1 mm/s resolution
+    np.testing.assert_allclose(
+        ld.f("lead_speed_mps")[t < 5.95], U_REF, atol=0.5e-4
+    )  # 0.1 mm/s resolution
     braking = ld.f("lead_accel_mps2") < 0
     assert t[braking][0] == pytest.approx(6.0)
     # 8.8235 m/s at 3 m/s² stops after 2.94 s
