@@ -177,13 +177,15 @@ def test_sweep_cli(sweep_dir: Path, tmp_path: Path) -> None:
     at = df.set_index("tau_safe").loc[0.45]
     # the plain audit at 0.45: S3 and S0 eco-only missed (S0 revokes after the bar), S5 confirmed
     assert (at.required, at.missed, at.confirmed, at.spurious, at.late) == (3, 2, 1, 0, 0)
-    assert at.before_bar == 2 and at.hazards_prevented >= 1
+    assert at.before_bar == 2 and at.hazards_prevented == 1  # S3's red-light crossing
     meta = pq.read_schema(out / "sweep.parquet").metadata
     assert meta[fleet.META_SCHEMA_VERSION] == fleet.FLEET_SCHEMA_VERSION.encode()
-    detail = duckdb.sql(
+    con = duckdb.connect()
+    detail = con.execute(
         f"select log_id, trigger_s from '{out / 'sweep_approaches.parquet'}' "
         "where tau_safe = 0.45 order by log_id"
     ).fetchall()
+    con.close()
     assert [r[0] for r in detail] == ["S0_eco_only", "S3_eco_only", "S5_erl_gated"]
     assert detail[0][1] is None and detail[1][1] == pytest.approx(12.3, abs=0.05)
     page = (out / "sweep.html").read_text(encoding="utf-8")
