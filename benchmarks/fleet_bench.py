@@ -3,7 +3,8 @@
 The logs are S0–S9 in both variants with two noise seeds each, written with the native MCAP
 writer into a temporary folder. Each run starts from an empty output folder (so nothing is
 skipped) and is timed end to end, in-process through ``erl_audit.cli.main``: worker start-up,
-reading, auditing, writing every output, the fleet tables and the index page. Then the
+reading, auditing, writing every output, the fleet tables and the index page (best of
+three, after a warm-up run that starts the forkserver once). Then the
 τ_safe sweep over the sample fleet (default seeds) is run once and its table printed.
 
 Usage: ``.venv/bin/python benchmarks/fleet_bench.py [--write]``; ``--write`` replaces the
@@ -29,6 +30,7 @@ from readers.native_mcap import write_mcap
 
 RESULTS = Path(__file__).with_name("RESULTS.md")
 N_LOGS = 40
+REPEATS = 3  # best of
 
 
 def make_fleet(folder: Path) -> list[Path]:
@@ -72,7 +74,8 @@ def main() -> None:
         "",
         f"`benchmarks/fleet_bench.py`: `erl-audit audit` over {N_LOGS} simulated MCAP logs "
         "(S0–S9 × both variants × 2 seeds, ~0.2 MB and 30 s each), local engine, fresh output "
-        f"folder per run, wall time end to end (worker start-up included). Machine: "
+        f"folder per run, wall time end to end (worker start-up included; best of "
+        f"{REPEATS}, after one warm-up run that starts the forkserver). Machine: "
         f"{os.cpu_count()} cores.",
         "",
         "| outputs | workers | wall [s] | logs/s | s/log |",
@@ -83,12 +86,17 @@ def main() -> None:
         src = root / "fleet"
         src.mkdir()
         make_fleet(src)
+        # warm-up: the forkserver (and its preloaded modules) starts once per process
+        timed_audit(src, root / "warmup", 2, ["--no-html", "--no-rrd"])
         for label, extra in (
             ("audit.json + timeline.parquet", ["--no-html", "--no-rrd"]),
             ("+ report.html + audit.rrd (default)", []),
         ):
             for jobs in (1, 2):
-                dt = timed_audit(src, root / f"out_{jobs}_{len(extra)}", jobs, extra)
+                dt = min(
+                    timed_audit(src, root / f"out_{jobs}_{len(extra)}_{rep}", jobs, extra)
+                    for rep in range(REPEATS)
+                )
                 row = f"| {label} | {jobs} | {dt:.2f} | {N_LOGS / dt:.1f} | {dt / N_LOGS:.3f} |"
                 print(row)
                 lines.append(row)
