@@ -138,11 +138,13 @@ def write_section(section: str, notes: str = "") -> None:
     kept = ""
     if old is not None and marker in old.group(0):
         kept = old.group(0).split(marker, 1)[1].rstrip("\n") + "\n"
-    body = section + "\n" + marker + (kept or ("\n" + notes if notes else "\n")) + "\n"
+    body = (section + "\n" + marker + (kept or ("\n" + notes if notes else ""))).rstrip(
+        "\n"
+    ) + "\n\n"
     text = (
         pattern.sub(lambda _: body, text) if old is not None else text.rstrip("\n") + "\n\n" + body
     )
-    RESULTS.write_text(text, encoding="utf-8")
+    RESULTS.write_text(text.rstrip("\n") + "\n", encoding="utf-8")
 
 
 if __name__ == "__main__":
