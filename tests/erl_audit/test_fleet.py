@@ -375,3 +375,49 @@ def test_assign_folders_disambiguates(tmp_path: Path) -> None:
     ]
     assert all((out / r.key / "audit.json").is_file() for r in placed)
     assert not (out / fleet.STAGING_DIR).exists()
+
+
+def test_dask_scheduler_address_and_rrd(tmp_path: Path) -> None:
+    """An existing cluster given by address; the default outputs include audit.rrd, linked
+    from the index and listed in logs.parquet."""
+    import logging
+
+    from distributed import LocalCluster
+
+    src = tmp_path / "src"
+    src.mkdir()
+    write_mcap(simulate("S8", "eco_only"), src / "S8.mcap")
+    write_csv(simulate("S7", "erl_gated"), src / "S7_csv")
+    out = tmp_path / "out"
+    with LocalCluster(
+        n_workers=1,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+    ) as cluster:
+        code = cli.main(
+            [
+                "audit",
+                str(src),
+                "-o",
+                str(out),
+                "--engine",
+                "dask",
+                "--scheduler",
+                cluster.scheduler_address,
+                "--no-html",
+            ]
+        )
+    assert code == cli.EXIT_OK  # S8 eco_only: REVIEW (major), below --fail-on critical
+    df = pd.read_parquet(out / "logs.parquet").set_index("log_key")
+    assert df.audit_rrd.to_dict() == {
+        "S7_erl_gated": "S7_erl_gated/audit.rrd",
+        "S8_eco_only": "S8_eco_only/audit.rrd",
+    }
+    assert df.report_html.isna().all()
+    assert (out / "S8_eco_only" / "audit.rrd").stat().st_size > 0
+    page = (out / "index.html").read_text(encoding="utf-8")
+    assert 'href="S8_eco_only/audit.rrd"' in page and 'href="S8_eco_only/audit.json"' in page
+    assert "on dask (1 worker(s))" in page
