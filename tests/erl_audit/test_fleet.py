@@ -380,16 +380,17 @@ def test_assign_folders_disambiguates(tmp_path: Path) -> None:
 def test_dask_scheduler_address_and_rrd(tmp_path: Path) -> None:
     """An existing cluster given by address; the default outputs include audit.rrd, linked
     from the index and listed in logs.parquet."""
+    import importlib
     import logging
 
-    from distributed import LocalCluster
+    dist: Any = importlib.import_module("distributed")  # partly typed: used as Any
 
     src = tmp_path / "src"
     src.mkdir()
     write_mcap(simulate("S8", "eco_only"), src / "S8.mcap")
     write_csv(simulate("S7", "erl_gated"), src / "S7_csv")
     out = tmp_path / "out"
-    with LocalCluster(
+    with dist.LocalCluster(
         n_workers=1,
         threads_per_worker=1,
         processes=True,
