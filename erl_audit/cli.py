@@ -202,7 +202,18 @@ def build_parser() -> argparse.ArgumentParser:
     _add_input(pw)
     _add_monitor(pw)
     pw.add_argument("-o", "--out", type=Path, default=Path("sweep_out"))
-    pw.add_argument("--jobs", type=int, default=0)
+    pw.add_argument(
+        "--jobs", type=int, default=0, help="parallel workers (default: number of cores)"
+    )
+    pw.add_argument(
+        "--engine",
+        choices=("local", "dask"),
+        default="local",
+        help="local processes or a Dask cluster",
+    )
+    pw.add_argument(
+        "--scheduler", metavar="ADDR", help="Dask scheduler address (default: a local cluster)"
+    )
     return parser
 
 
@@ -376,17 +387,22 @@ def _fmt(v: float | None, spec: str, na: str = "N/A") -> str:
 
 
 def table_i(rows: Sequence[LogSummary]) -> str:
-    """The summary in the shape of the paper's Table I."""
-    head = f"{'log':<24} {'scenario':<9} {'trigger [s]':>11} {'clear. [m]':>10} {'energy [kJ]':>11}  {'from':<14} verdict"
+    """The summary in the shape of the paper's Table I, one row per log file."""
+    w = max([28, *(len(Path(r.path).name) for r in rows)])
+    head = (
+        f"{'log':<{w}} {'scenario':<9} {'trigger [s]':>11} {'clear. [m]':>10} "
+        f"{'energy [kJ]':>11}  {'from':<14} verdict"
+    )
     lines = [head, "-" * len(head)]
     for r in rows:
+        name = Path(r.path).name
         if r.error:
             lines.append(
-                f"{r.log_id:<24} {'':<9} {'':>11} {'':>10} {'':>11}  {'':<14} ERROR: {r.error}"
+                f"{name:<{w}} {'':<9} {'':>11} {'':>10} {'':>11}  {'':<14} ERROR: {r.error}"
             )
             continue
         lines.append(
-            f"{r.log_id[:24]:<24} {r.scenario[:9]:<9} {_fmt(r.trigger_s, '.1f'):>11} "
+            f"{name:<{w}} {r.scenario[:9]:<9} {_fmt(r.trigger_s, '.1f'):>11} "
             f"{_fmt(r.clearance_m, '.1f'):>10} {_fmt(r.energy_kj, '.1f'):>11}  {r.gated_from:<14} {r.verdict}"
         )
     lines.append("")
@@ -608,8 +624,8 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     paths = [Path(os.path.abspath(p)) for p in find_logs(ns.paths)]
     tasks = [sweep.SweepTask(p, tuple(points), ns.config, ns.mapping, ns.route) for p in paths]
-    engine = "serial" if len(tasks) == 1 else "local"
-    executor = fleet.make_executor(engine, ns.jobs)
+    engine = ns.engine if ns.engine == "dask" else "serial" if len(tasks) == 1 else "local"
+    executor = fleet.make_executor(engine, ns.jobs, ns.scheduler)
     stats = fleet.FleetStats()
     try:
         results = fleet.run_fleet(
