@@ -496,6 +496,13 @@ class SerialExecutor:
 PRELOAD: tuple[str, ...] = ("numpy", "pandas", "pyarrow", "erl_audit.audit")
 
 
+def _one_thread_per_worker() -> None:
+    """Workers already run one per core: keep the Rust thread pools (rerun's rayon) from
+    each starting one thread per core too (measured: 27 ms per rrd alone, 80 ms each with
+    two workers oversubscribed, 30–50 ms with one thread each)."""
+    os.environ.setdefault("RAYON_NUM_THREADS", "1")
+
+
 class LocalExecutor:
     """Local worker processes (``concurrent.futures.ProcessPoolExecutor``, forkserver: a
     clean process per worker even when the caller runs threads)."""
@@ -511,7 +518,9 @@ class LocalExecutor:
         ctx = multiprocessing.get_context(method)
         if method == "forkserver":
             ctx.set_forkserver_preload(list(preload))
-        self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx)
+        self._pool = ProcessPoolExecutor(
+            max_workers=self.workers, mp_context=ctx, initializer=_one_thread_per_worker
+        )
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Handle:
         return self._pool.submit(fn, *args)
