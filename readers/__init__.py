@@ -27,9 +27,18 @@ from typing import Any
 
 from erl_audit.errors import InputError
 from erl_audit.model import DriveLog
-from readers import native_csv, native_mcap
+from readers import foreign_csv, mapping, native_csv, native_mcap, routes
 
-__all__ = ["READERS", "Detector", "Reader", "find_logs", "open_log", "register_reader"]
+__all__ = [
+    "READERS",
+    "Detector",
+    "Reader",
+    "describe",
+    "find_logs",
+    "native_mcap",
+    "open_log",
+    "register_reader",
+]
 
 #: ``reader(path, **options) -> DriveLog``; options are those given to :func:`open_log`.
 Reader = Callable[..., DriveLog]
@@ -96,9 +105,13 @@ def reader_for(path: str | os.PathLike[str]) -> str | None:
 def open_log(path: str | os.PathLike[str], **options: Any) -> DriveLog:
     """Read the log at ``path`` (a file or a CSV log folder) with the reader its kind needs.
 
-    ``options`` whose value is not None are passed on to the reader (the native readers
-    take ``route=`` a :class:`~erl_audit.model.Route` that replaces the recorded one, and
-    ``mapping=``, which they do not need and ignore).
+    ``options`` whose value is not None are passed on to the reader. ``route=`` is a
+    :class:`~erl_audit.model.Route` (or a GeoJSON route file, loaded here with
+    :func:`readers.routes.load_route`) that replaces the recorded one; with a centerline,
+    2-D positions become along-track ``s_m``. ``mapping=`` is a
+    :class:`readers.mapping.LogMapping` (or a TOML file, loaded here) saying which topic or
+    file feeds which channel; a folder read with a mapping that names files is a foreign
+    CSV log.
 
     Raises InputError, with one sentence, for a missing path, an empty file, a file that is
     not what its name says, or a folder that is not a log.
@@ -110,6 +123,8 @@ def open_log(path: str | os.PathLike[str], **options: Any) -> DriveLog:
         raise InputError(f"Log file {str(p)!r} is empty (0 bytes).")
     _load_plugins()
     key = _pick(p)
+    if key is None and options.get("mapping") is not None and p.is_dir():
+        key = "foreign-csv"
     if key is None:
         if p.is_dir():
             raise InputError(
@@ -122,6 +137,13 @@ def open_log(path: str | os.PathLike[str], **options: Any) -> DriveLog:
             "or a CSV log folder)."
         )
     given = {k: v for k, v in options.items() if v is not None}
+    if "route" in given and isinstance(given["route"], str | os.PathLike):
+        given["route"] = routes.load_route(given["route"])
+    if "mapping" in given:
+        lmap = mapping.checked_mapping(given["mapping"])
+        given["mapping"] = lmap
+        if lmap is not None and lmap.has_files() and (p.is_dir() or p.suffix.lower() == ".csv"):
+            key = "foreign-csv"
     return READERS[key](p, **given)
 
 
@@ -153,5 +175,20 @@ def find_logs(folder: str | os.PathLike[str]) -> list[Path]:
     return sorted(found)
 
 
-register_reader(".mcap", native_mcap.read_mcap)
+from readers import describe as _describe  # noqa: E402 - before the function shadows it
+
+
+def describe(
+    path: str | os.PathLike[str],
+    *,
+    mapping: object | None = None,
+    template: str | os.PathLike[str] | None = None,
+) -> str:
+    """What a log holds and how it would be read (``erl-audit info``); see readers.describe."""
+    return _describe.describe(path, mapping=mapping, template=template)
+
+
+register_reader(".mcap", mapping.read_mcap_log)
 register_reader("csv-dir", native_csv.read_csv, detect=native_csv.is_csv_log)
+register_reader("foreign-csv", foreign_csv.read_foreign_csv, detect=foreign_csv.is_foreign_csv_log)
+register_reader(".csv", foreign_csv.read_foreign_csv)

@@ -103,6 +103,11 @@ DECODE_ERRORS: tuple[type[BaseException], ...] = (
 Columns = dict[str, npt.NDArray[Any]]
 I64 = npt.NDArray[np.int64]
 
+#: A batch decoder that drops messages it cannot read returns, under this key, a
+#: one-element int64 array with how many it dropped (the engine counts them as
+#: undecodable, like messages whose decode raised).
+SKIPPED_KEY = "__skipped__"
+
 
 @dataclass(frozen=True)
 class McapSchema:
@@ -232,14 +237,16 @@ def _concat(channel: str, parts: list[Columns]) -> Columns:
     """Join decoded batches; a column missing from some batches is filled ("not given")."""
     if len(parts) == 1:
         return parts[0]
-    spec = CHANNELS[channel]
+    spec = CHANNELS.get(channel)  # None: an auxiliary channel ("_imu"), floats only
     names: list[str] = []
     for part in parts:
         names.extend(k for k in part if k not in names)
     out: Columns = {}
     for name in names:
-        col = spec.column(name)
-        kind = "time" if name == "t_ns" else (col.kind if col is not None else "float")
+        col = spec.column(name) if spec is not None else None
+        kind = (
+            "time" if name in ("t_ns", "stamp_ns") else (col.kind if col is not None else "float")
+        )
         pieces = [part[name] if name in part else _fill(kind, len(part["t_ns"])) for part in parts]
         out[name] = np.concatenate(pieces)
     return out
@@ -366,6 +373,8 @@ class _Scan:
             cols = decoder.decode(payloads, t)
         except DECODE_ERRORS:
             cols = self._decode_each(cid, decoder, payloads, t)
+        if cols is not None and SKIPPED_KEY in cols:
+            self.undecodable[cid] = self.undecodable.get(cid, 0) + int(cols.pop(SKIPPED_KEY)[0])
         if cols is not None and len(cols.get("t_ns", ())):
             self.parts[cid].append(cols)
 
@@ -376,9 +385,13 @@ class _Scan:
         bad = 0
         for i, payload in enumerate(payloads):
             try:
-                good.append(decoder.decode([payload], t[i : i + 1]))
+                one = decoder.decode([payload], t[i : i + 1])
             except DECODE_ERRORS:
                 bad += 1
+                continue
+            if SKIPPED_KEY in one:
+                bad += int(one.pop(SKIPPED_KEY)[0])
+            good.append(one)
         self.undecodable[cid] = self.undecodable.get(cid, 0) + bad
         return _concat(decoder.channel, good) if good else None
 
@@ -638,8 +651,15 @@ def _sha256(mm: mmap.mmap | bytes) -> str:
     return hashlib.sha256(mm).hexdigest()
 
 
-def read_mcap_content(path: Path, factories: list[DecoderFactory] | None = None) -> McapContent:
-    """One pass over ``path``; raises InputError when nothing in it can be used."""
+def read_mcap_content(
+    path: Path, factories: list[DecoderFactory] | None = None, *, aux: bool = False
+) -> McapContent:
+    """One pass over ``path``; raises InputError when nothing in it can be used.
+
+    Decoders may feed auxiliary channels whose name starts with ``_`` (an IMU, say) that a
+    reader merges into the data model's channels itself; they are returned only when
+    ``aux`` is true (otherwise they are dropped, as a DriveLog would reject them).
+    """
     name = str(path)
     try:
         size = path.stat().st_size
@@ -659,14 +679,16 @@ def read_mcap_content(path: Path, factories: list[DecoderFactory] | None = None)
             sha = _sha256(mm)
     except OSError as err:
         raise InputError(f"MCAP file {name!r} cannot be read ({err.strerror}).") from None
-    return _assemble(scan, name, sha)
+    return _assemble(scan, name, sha, aux)
 
 
-def _assemble(scan: _Scan, name: str, sha: str) -> McapContent:
+def _assemble(scan: _Scan, name: str, sha: str, aux: bool = False) -> McapContent:
     recovered_ids = {cid: scan.msg_count.get(cid, 0) for cid in scan.parts}
     n_msgs = _messages_recovered(scan)
     by_channel: dict[str, list[int]] = {}
     for cid, dec in scan.decoders.items():
+        if dec.channel.startswith("_") and not aux:
+            continue
         if scan.parts[cid]:
             by_channel.setdefault(dec.channel, []).append(cid)
     quality: list[QualityIssue] = []

@@ -1,0 +1,383 @@
+"""J2735 SPaT in the USDOT ODE JSON shape: inside an MCAP JSON channel, or in a file.
+
+Shape (``us.dot.its.jpo.ode.model.OdeSpatPayload``)::
+
+    {"metadata": {"odeReceivedAt": ...},
+     "payload": {"data": {"timeStamp": <minute of year>,
+       "intersectionStateList": {"intersectionStatelist": [
+         {"id": {"id": 12101}, "moy": <minute of year>, "timeStamp": <ms of the minute>,
+          "states": {"movementList": [
+            {"signalGroup": 1, "state_time_speed": {"movementEventList": [
+              {"eventState": "STOP_AND_REMAIN",
+               "timing": {"minEndTime": 1901, "maxEndTime": 1901, "likelyTime": null}}]}}]}}]}}}}
+
+One spat row per movement (the first movement event is the current state), at the
+message's log time. Also accepted: the ``payload`` or ``data`` object alone.
+
+Phases: STOP_AND_REMAIN -> red; PROTECTED_/PERMISSIVE_MOVEMENT_ALLOWED -> green;
+PROTECTED_/PERMISSIVE_CLEARANCE -> yellow; DARK -> dark; anything else (UNAVAILABLE,
+STOP_THEN_PROCEED, PRE_MOVEMENT, CAUTION_CONFLICTING_TRAFFIC, unknown text) -> unknown.
+ASN.1 spellings (``stop-And-Remain``) and the numeric codes 0-9 are accepted.
+
+TimeMarks (minEndTime, maxEndTime, likelyTime) are tenths of a second after the start
+of the current UTC hour; 36001 means unknown (-> NO_TIME), 36000 is a leap second (the
+end of the hour). The hour is that of the message's own time -- ``moy`` (minute of the
+year, of the year of the log time, the nearest such year) plus ``timeStamp`` (ms of the
+minute) of the intersection -- or, when those are absent or template placeholders
+(``"@MINUTE_OF_YEAR@"``), of the row's log time. A TimeMark more than 30 minutes before
+that reference time belongs to the next hour (an end time announced across the hour).
+
+Files (:func:`read_spat_file`): JSON lines (one ODE message per line; the time is
+``metadata.odeReceivedAt`` (ISO 8601), else the message's moy/timeStamp), or the
+``SPAT,<delay_ms>,<json>`` lines of the ODE test scripts (``SPATs.csv``), whose time is
+``start_ns + delay_ms`` (``start_ns``: the log start, or 0). Messages without the shape
+are skipped and counted, never fatal.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import re
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import orjson
+
+from erl_audit.errors import InputError
+from erl_audit.model import NO_TIME, QualityIssue
+from readers import _mcap_io
+from readers._mcap_io import I64, SKIPPED_KEY, ChannelDecoder, Columns, McapChannel
+
+__all__ = [
+    "PHASES",
+    "decode_ode_messages",
+    "ode_spat_factory",
+    "phase_of",
+    "read_spat_file",
+    "timemark_to_ns",
+]
+
+NS = 1_000_000_000
+HOUR_NS = 3600 * NS
+TM_UNKNOWN = 36001
+
+PHASES: dict[str, str] = {
+    "STOP_AND_REMAIN": "red",
+    "PROTECTED_MOVEMENT_ALLOWED": "green",
+    "PERMISSIVE_MOVEMENT_ALLOWED": "green",
+    "PROTECTED_CLEARANCE": "yellow",
+    "PERMISSIVE_CLEARANCE": "yellow",
+    "DARK": "dark",
+}
+#: J2735 MovementPhaseState numeric codes.
+_CODES: dict[int, str] = {
+    0: "UNAVAILABLE",
+    1: "DARK",
+    2: "STOP_THEN_PROCEED",
+    3: "STOP_AND_REMAIN",
+    4: "PRE_MOVEMENT",
+    5: "PERMISSIVE_MOVEMENT_ALLOWED",
+    6: "PROTECTED_MOVEMENT_ALLOWED",
+    7: "PERMISSIVE_CLEARANCE",
+    8: "PROTECTED_CLEARANCE",
+    9: "CAUTION_CONFLICTING_TRAFFIC",
+}
+_CAMEL = re.compile(r"(?<=[a-z])(?=[A-Z])")
+
+
+def phase_of(event_state: object) -> str:
+    """The data model's phase of a J2735 eventState (text or numeric code)."""
+    if isinstance(event_state, bool):
+        return "unknown"
+    if isinstance(event_state, int):
+        event_state = _CODES.get(event_state, "")
+    if not isinstance(event_state, str):
+        return "unknown"
+    key = _CAMEL.sub("_", event_state.strip()).replace("-", "_").upper()
+    key = re.sub(r"_+", "_", key)
+    return PHASES.get(key, "unknown")
+
+
+def timemark_to_ns(tm: I64, ref_ns: I64) -> I64:
+    """Absolute int64 ns of J2735 TimeMarks relative to the hour of ``ref_ns`` (see above)."""
+    tm = np.asarray(tm, dtype=np.int64)
+    ref = np.asarray(ref_ns, dtype=np.int64)
+    ok = (tm >= 0) & (tm <= 36000) & (ref != NO_TIME)
+    hour = ref - np.mod(ref, HOUR_NS)
+    t = hour + tm * (NS // 10)
+    t = np.where(t < ref - HOUR_NS // 2, t + HOUR_NS, t)
+    return np.where(ok, t, NO_TIME).astype(np.int64)
+
+
+def _int(v: object) -> int | None:
+    if isinstance(v, bool):
+        return None
+    if isinstance(v, int):
+        return v
+    if isinstance(v, float) and np.isfinite(v) and v == int(v):
+        return int(v)
+    if isinstance(v, str) and v.strip().isdigit():
+        return int(v.strip())
+    return None
+
+
+def _year_start_ns(t_ns: int) -> int:
+    year = _dt.datetime.fromtimestamp(t_ns / NS, tz=_dt.UTC).year
+    return int(_dt.datetime(year, 1, 1, tzinfo=_dt.UTC).timestamp()) * NS
+
+
+def _moy_time(moy: int | None, ms: int | None, log_ns: int) -> int | None:
+    """The absolute time of minute-of-year ``moy`` + ``ms``, in the year nearest the log time."""
+    if moy is None or not 0 <= moy <= 527040 or not -(1 << 62) < log_ns < (1 << 62):
+        return None
+    try:
+        y0 = _year_start_ns(log_ns)
+        year = _dt.datetime.fromtimestamp(log_ns / NS, tz=_dt.UTC).year
+        starts = [y0]
+        for dy in (-1, 1):
+            if 1 <= year + dy <= 9998:
+                starts.append(int(_dt.datetime(year + dy, 1, 1, tzinfo=_dt.UTC).timestamp()) * NS)
+    except (ValueError, OverflowError, OSError):
+        return None
+    off = moy * 60 * NS + (ms if ms is not None and 0 <= ms <= 60999 else 0) * 1_000_000
+    return min((s + off for s in starts), key=lambda t: abs(t - log_ns))
+
+
+def _get(obj: Any, *path: str) -> Any:
+    for p in path:
+        if not isinstance(obj, Mapping):
+            return None
+        obj = obj.get(p)
+    return obj
+
+
+def _data(msg: Any) -> Mapping[str, Any] | None:
+    """The J2735 SPAT object of an ODE message, a payload, or a bare data object."""
+    for path in (("payload", "data"), ("data",), ()):
+        d = _get(msg, *path) if path else msg
+        if isinstance(d, Mapping) and isinstance(d.get("intersectionStateList"), Mapping | list):
+            return d
+    return None
+
+
+def _intersections(data: Mapping[str, Any]) -> list[Any]:
+    lst = data.get("intersectionStateList")
+    if isinstance(lst, Mapping):
+        lst = lst.get("intersectionStatelist", lst.get("intersectionState"))
+    return lst if isinstance(lst, list) else []
+
+
+def _movements(inter: Mapping[str, Any]) -> list[Any]:
+    states = inter.get("states")
+    if isinstance(states, Mapping):
+        states = states.get("movementList", states.get("movementState"))
+    return states if isinstance(states, list) else []
+
+
+def decode_ode_messages(messages: list[Any], t_ns: I64) -> tuple[Columns, int, set[int]]:
+    """Spat rows of parsed ODE messages at log times ``t_ns``.
+
+    Returns (columns, messages skipped, intersection ids seen).
+    """
+    t_out: list[int] = []
+    ref_out: list[int] = []
+    groups: list[int] = []
+    phases: list[str] = []
+    tms: list[tuple[int, int, int]] = []
+    skipped = 0
+    ids: set[int] = set()
+    for msg, log_t in zip(messages, np.asarray(t_ns, dtype=np.int64).tolist(), strict=True):
+        data = _data(msg)
+        if data is None:
+            skipped += 1
+            continue
+        rows_before = len(groups)
+        for inter in _intersections(data):
+            if not isinstance(inter, Mapping):
+                continue
+            iid = _int(_get(inter, "id", "id"))
+            if iid is not None:
+                ids.add(iid)
+            moy = _int(inter.get("moy"))
+            if moy is None:
+                moy = _int(data.get("timeStamp"))
+            ref = _moy_time(moy, _int(inter.get("timeStamp")), log_t)
+            ref_t = log_t if ref is None else ref
+            for mv in _movements(inter):
+                if not isinstance(mv, Mapping):
+                    continue
+                grp = _int(mv.get("signalGroup"))
+                events = _get(mv, "state_time_speed", "movementEventList")
+                if grp is None or not isinstance(events, list) or not events:
+                    continue
+                ev = events[0]
+                if not isinstance(ev, Mapping):
+                    continue
+                timing = ev.get("timing")
+                marks = []
+                for key in ("minEndTime", "maxEndTime", "likelyTime"):
+                    v = _int(_get(timing, key)) if isinstance(timing, Mapping) else None
+                    marks.append(TM_UNKNOWN if v is None or not -(1 << 62) < v < (1 << 62) else v)
+                t_out.append(log_t)
+                ref_out.append(ref_t)
+                groups.append(grp if -(1 << 62) < grp < (1 << 62) else -1)
+                phases.append(phase_of(ev.get("eventState")))
+                tms.append((marks[0], marks[1], marks[2]))
+        if len(groups) == rows_before:
+            skipped += 1
+    ref_a = np.array(ref_out, dtype=np.int64)
+    tm = np.array(tms, dtype=np.int64).reshape(-1, 3)
+    cols: Columns = {
+        "t_ns": np.array(t_out, dtype=np.int64),
+        "signal_group": np.array(groups, dtype=np.int64),
+        "phase": np.array(phases, dtype=np.str_) if phases else np.zeros(0, dtype="<U7"),
+        "min_end_ns": timemark_to_ns(tm[:, 0], ref_a),
+        "max_end_ns": timemark_to_ns(tm[:, 1], ref_a),
+        "likely_end_ns": timemark_to_ns(tm[:, 2], ref_a),
+    }
+    return cols, skipped, ids
+
+
+def _decode_batch(payloads: list[bytes], t_ns: I64) -> Columns:
+    msgs: list[Any] = []
+    bad = 0
+    keep: list[int] = []
+    for i, p in enumerate(payloads):
+        try:
+            msgs.append(orjson.loads(p))
+            keep.append(i)
+        except orjson.JSONDecodeError:
+            bad += 1
+    cols, skipped, _ = decode_ode_messages(msgs, np.asarray(t_ns)[keep])
+    if bad + skipped:
+        cols[SKIPPED_KEY] = np.array([bad + skipped], dtype=np.int64)
+    return cols
+
+
+def ode_spat_factory(channel: McapChannel) -> ChannelDecoder | None:
+    """A JSON channel of ODE SPaT messages (schema or topic named like SPaT), else None."""
+    if channel.message_encoding != "json":
+        return None
+    schema = channel.schema
+    name = schema.name if schema is not None else ""
+    if name.startswith("erl_audit."):
+        return None
+    if "spat" in name.lower() or "spat" in channel.topic.lower():
+        return ChannelDecoder("spat", _decode_batch, "ode spat json")
+    return None
+
+
+_mcap_io.register_decoder_factory(ode_spat_factory)
+
+
+# ---------------------------------------------------------------------- files
+
+
+def _iso_ns(v: object) -> int | None:
+    if not isinstance(v, str) or not v or "@" in v:
+        return None
+    try:
+        d = _dt.datetime.fromisoformat(v.replace("Z", "+00:00").replace("[UTC]", ""))
+    except ValueError:
+        return None
+    if d.tzinfo is None:
+        d = d.replace(tzinfo=_dt.UTC)
+    try:
+        return int(d.timestamp()) * NS + d.microsecond * 1000
+    except (OverflowError, OSError, ValueError):
+        return None
+
+
+def _own_time(msg: Any, year_ref_ns: int) -> int | None:
+    t = _iso_ns(_get(msg, "metadata", "odeReceivedAt"))
+    if t is not None:
+        return t
+    data = _data(msg)
+    if data is None:
+        return None
+    for inter in _intersections(data):
+        if isinstance(inter, Mapping):
+            moy = _int(inter.get("moy"))
+            if moy is None:
+                moy = _int(data.get("timeStamp"))
+            return _moy_time(moy, _int(inter.get("timeStamp")), year_ref_ns)
+    return None
+
+
+def read_spat_file(
+    path: str | os.PathLike[str], *, start_ns: int = 0
+) -> tuple[Columns, list[QualityIssue], dict[str, object]]:
+    """Spat columns from a JSON-lines or ``SPAT,<delay_ms>,<json>`` file (see above).
+
+    Returns (columns, quality issues, facts for the manifest). Raises InputError when the
+    file cannot be read or holds no SPaT message at all.
+    """
+    p = Path(path)
+    where = f"SPaT file {str(p)!r}"
+    try:
+        raw = p.read_bytes()
+    except OSError as err:
+        raise InputError(f"{where} cannot be read ({err.strerror}).") from None
+    msgs: list[Any] = []
+    times: list[int] = []
+    bad = 0
+    timeless = 0
+    # the year of a bare minute-of-year: that of start_ns, else of today
+    year_ref = start_ns or int(_dt.datetime.now(_dt.UTC).timestamp()) * NS
+    lines = [ln.strip() for ln in raw.splitlines()]
+    lines = [ln for ln in lines if ln]
+    for line in lines:
+        if line[:5].upper() == b"SPAT,":
+            parts = line.split(b",", 2)
+            delay = _int(parts[1].decode("ascii", "replace")) if len(parts) == 3 else None
+            if delay is None:
+                bad += 1
+                continue
+            try:
+                msg = orjson.loads(parts[2])
+            except orjson.JSONDecodeError:
+                bad += 1
+                continue
+            t = start_ns + delay * 1_000_000
+        else:
+            try:
+                msg = orjson.loads(line)
+            except orjson.JSONDecodeError:
+                bad += 1
+                continue
+            own = _own_time(msg, year_ref)
+            if own is None:
+                timeless += 1
+                continue
+            t = own
+        if not -(1 << 62) < t < (1 << 62):
+            bad += 1
+            continue
+        msgs.append(msg)
+        times.append(t)
+    cols, skipped, ids = decode_ode_messages(msgs, np.array(times, dtype=np.int64))
+    if not len(cols["t_ns"]):
+        raise InputError(
+            f"{where} holds no SPaT message erl-audit can read (ODE JSON lines or "
+            "SPAT,<delay_ms>,<json> lines)."
+        )
+    issues: list[QualityIssue] = []
+    lost = bad + skipped + timeless
+    if lost:
+        issues.append(
+            QualityIssue(
+                "spat",
+                "skipped",
+                lost,
+                f"{lost} of {len(lines)} line(s) in {p.name} skipped ({bad} unreadable, "
+                f"{skipped} without SPaT movements, {timeless} without a usable time)",
+            )
+        )
+    facts: dict[str, object] = {
+        "messages": len(msgs) - skipped,
+        "intersections": sorted(ids),
+    }
+    return cols, issues, facts
