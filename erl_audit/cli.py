@@ -227,13 +227,16 @@ def load_config(path: Path | None) -> Any:
 
 
 def open_log(path: Path, mapping: Path | None = None, route: Path | None = None) -> Any:
+    """Read one log; the --mapping TOML and --route GeoJSON files are loaded here first."""
     import readers
+    from readers.mapping import load_mapping
+    from readers.routes import load_route
 
     kwargs: dict[str, Any] = {}
     if mapping is not None:
-        kwargs["mapping"] = mapping
+        kwargs["mapping"] = load_mapping(mapping)
     if route is not None:
-        kwargs["route"] = route
+        kwargs["route"] = load_route(route)
     return readers.open_log(path, **kwargs)
 
 
@@ -563,7 +566,10 @@ def cmd_info(ns: argparse.Namespace) -> int:
 
     info: Callable[..., str] | None = getattr(readers, "describe", None)
     if info is not None:
-        text = info(ns.path, mapping=ns.mapping, template=ns.mapping_template)
+        from readers.mapping import load_mapping
+
+        lmap = None if ns.mapping is None else load_mapping(ns.mapping)
+        text = info(ns.path, mapping=lmap, template=ns.mapping_template)
         print(text)
         return EXIT_OK
     log = open_log(ns.path, ns.mapping, ns.route)
