@@ -88,7 +88,8 @@ def parse_times(values: npt.ArrayLike, fmt: str | None, where: str) -> npt.NDArr
         whole, _, frac = np.char.partition(text, ".").T
         neg = np.char.startswith(whole, "-")
         body = np.char.lstrip(np.char.lstrip(whole, "+"), "-")
-        if (np.char.str_len(body) > 18 - digits).any():
+        too_long = (np.char.str_len(body) > 19 - digits).any()
+        if too_long or (body.astype(np.float64) * 10.0**digits > 9.2e18).any():
             raise InputError(f"{where}: a time value is too large for int64 nanoseconds.")
         whole_i = body.astype(np.int64)
         if digits:

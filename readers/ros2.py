@@ -32,6 +32,7 @@ run past its end is dropped and counted (:data:`readers._mcap_io.SKIPPED_KEY`).
 
 from __future__ import annotations
 
+import functools
 import re
 from collections.abc import Callable
 
@@ -123,6 +124,8 @@ MSGDEFS: dict[str, str] = {
         _VEC3,
     ),
 }
+
+Decode = Callable[[list[bytes], I64], Columns]
 
 _F8 = np.dtype("<f8")
 _U4 = np.dtype("<u4")
@@ -218,6 +221,17 @@ class _Batch:
         return cols
 
 
+def _quiet(fn: Decode) -> Decode:
+    """Bad rows (dropped afterwards) hold garbage numbers: no float warnings over them."""
+
+    @functools.wraps(fn)
+    def run(payloads: list[bytes], t_ns: I64) -> Columns:
+        with np.errstate(all="ignore"):
+            return fn(payloads, t_ns)
+
+    return run
+
+
 def _align(rel: I64, k: int) -> I64:
     return (rel + (k - 1)) & ~(k - 1)
 
@@ -226,6 +240,7 @@ def _yaw(qx: F64, qy: F64, qz: F64, qw: F64) -> F64:
     return np.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
 
 
+@_quiet
 def decode_navsatfix(payloads: list[bytes], t_ns: I64) -> Columns:
     """NavSatFix -> t_ns, stamp_ns, lat_deg, lon_deg, alt_m, valid, h_acc_m, status."""
     b = _Batch(payloads, 12)
@@ -257,6 +272,7 @@ def decode_navsatfix(payloads: list[bytes], t_ns: I64) -> Columns:
     )
 
 
+@_quiet
 def decode_odometry(payloads: list[bytes], t_ns: I64) -> Columns:
     """Odometry -> t_ns, stamp_ns, speed_mps, yaw_rate_rps, x_m, y_m, yaw_rad."""
     b = _Batch(payloads, 16)
@@ -301,16 +317,19 @@ def _decode_pose(payloads: list[bytes], t_ns: I64, size: int) -> Columns:
     return b.finish(cols)
 
 
+@_quiet
 def decode_pose_cov(payloads: list[bytes], t_ns: I64) -> Columns:
     """PoseWithCovarianceStamped -> t_ns, stamp_ns, x_m, y_m, yaw_rad, valid, h_acc_m."""
     return _decode_pose(payloads, t_ns, 344)
 
 
+@_quiet
 def decode_pose(payloads: list[bytes], t_ns: I64) -> Columns:
     """PoseStamped -> t_ns, stamp_ns, x_m, y_m, yaw_rad, valid."""
     return _decode_pose(payloads, t_ns, 56)
 
 
+@_quiet
 def decode_imu(payloads: list[bytes], t_ns: I64) -> Columns:
     """Imu -> t_ns, stamp_ns, ax_mps2, ay_mps2, az_mps2, yaw_rate_rps (body frame)."""
     b = _Batch(payloads, 12)
@@ -328,8 +347,6 @@ def decode_imu(payloads: list[bytes], t_ns: I64) -> Columns:
         }
     )
 
-
-Decode = Callable[[list[bytes], I64], Columns]
 
 #: ROS type -> (decode, the channel it feeds, the channel it feeds when named like truth)
 DECODERS: dict[str, tuple[Decode, str, str]] = {
