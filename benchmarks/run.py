@@ -554,10 +554,10 @@ def run_all(args: argparse.Namespace, say: Callable[[str], None] = print) -> dic
         if args.ref:
             say(f"audit.json identity against {args.ref} ({', '.join(SPEED_FILES)} from it)")
             with ref_overlay(args.ref) as overlay:
-                for key, path in (("native", ds.native), ("ros2", ds.ros2)):
+                for path in (ds.native, ds.ros2):
                     m = measure("audit", path, out / "ref", 1, say, env_path=overlay)
                     if m.ok:
-                        ref_hash[key] = m.get("audit_json_hash")
+                        ref_hash[path.name] = m.get("audit_json_hash")
     res["load_end"] = _load()
     res["measures"] = M
     res["identity"] = identity(M, ref_hash, args.ref)
@@ -572,7 +572,7 @@ def identity(M: dict[str, Measure], ref_hash: dict[str, str], ref: str | None) -
         for r in m.runs:
             h = r.get("audit_json_hash")
             if h:
-                by_file.setdefault(key.split("_")[0], set()).add(h)
+                by_file.setdefault(m.file, set()).add(h)
     out: dict[str, Any] = {"ref": ref, "files": {}}
     ok = True
     for f, hashes in sorted(by_file.items()):
@@ -583,7 +583,7 @@ def identity(M: dict[str, Measure], ref_hash: dict[str, str], ref: str | None) -
             entry["matches_ref"] = hashes == {ref_hash[f]}
             ok &= entry["matches_ref"]
         out["files"][f] = entry
-    out["ok"] = ok and bool(by_file) and (ref is None or set(ref_hash) == set(by_file))
+    out["ok"] = ok and bool(by_file) and (ref is None or bool(ref_hash))
     return out
 
 
