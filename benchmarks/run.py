@@ -568,7 +568,7 @@ def run_all(args: argparse.Namespace, say: Callable[[str], None] = print) -> dic
 def identity(M: dict[str, Measure], ref_hash: dict[str, str], ref: str | None) -> dict[str, Any]:
     """audit.json hashes per input file: all equal (determinism), and equal to the ref's."""
     by_file: dict[str, set[str]] = {}
-    for key, m in M.items():
+    for m in M.values():
         for r in m.runs:
             h = r.get("audit_json_hash")
             if h:
