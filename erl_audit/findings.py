@@ -194,14 +194,15 @@ def _revocation_findings(
     att = attribute(dict(tl.items()), i, config)
     why = explain(att)
     tau = att.values["tau"]
-    before_bar = ap.trigger_ns is not None
+    # the Table I trigger is set only while ŝ is before the bar; with no bar, there is none
+    before_bar: bool | None = ap.trigger_ns is not None if ap.stop_bar is not None else None
     active = int(tl["constraint"][i]) != CONSTRAINT_NONE
     broke = _broke(ap, config)
     cf_words = _outcome_words(ap)
-    where = "before the stop bar" if before_bar else "after the stop bar" if ap.stop_bar else ""
+    where = " before the stop bar" if before_bar else " after the stop bar" if ap.stop_bar else ""
     head = (
-        f"Trust fell to {tau:.2f} (< τ_safe {config.tau_safe:g}) at {_s(ap.revocation_ns, start)} "
-        f"{where}, driven by {why}".replace("  ", " ")
+        f"Trust fell to {tau:.3f} (< τ_safe {config.tau_safe:g}) at {_s(ap.revocation_ns, start)}"
+        f"{where}, driven by {why}"
     )
     evidence: dict[str, float | int | str | bool | None] = {
         "t_trig_s": (ap.revocation_ns - start) / NS,
@@ -261,7 +262,7 @@ def _revocation_findings(
         kind = "missed_revocation" if ap.outcome == "missed" else "revocation_required"
         if broke:
             sev = "critical"
-        elif before_bar or active:
+        elif before_bar or active or ap.stop_bar is None:
             sev = "major"
         else:
             sev = "minor"

@@ -213,7 +213,7 @@ def counterfactual_metrics(
             min_gap = after if min_gap is None else min(min_gap, after)
     return DriveMetrics(
         clearance_m=clearance,
-        rest_s_m=stop.rest_s_m,
+        rest_s_m=stop.rest_s_m if np.isfinite(stop.rest_s_m) else None,  # 2-D: no along-track s
         rest_ns=rest_ns,
         stopped=True,
         energy_traction_kj=e_tr / 1e3,

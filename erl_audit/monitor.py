@@ -185,7 +185,9 @@ def fit_se2(src: F64, dst: F64) -> tuple[float, F64, float]:
     return theta, tr, float(np.sqrt(np.mean(np.sum(res**2, 1))))
 
 
-def aligned_odometry_2d(log: DriveLog, config: AuditConfig) -> tuple[Belief, dict[str, float]]:
+def aligned_odometry_2d(
+    log: DriveLog, config: AuditConfig
+) -> tuple[Belief, dict[str, float | int]]:
     """The odometry pose aligned once to the external sensors by an SE(2) least-squares
     fit over the first stretch in which the vehicle moved align_distance_m; never
     corrected afterwards."""
@@ -226,9 +228,9 @@ def aligned_odometry_2d(log: DriveLog, config: AuditConfig) -> tuple[Belief, dic
         "tx_m": float(tr[0]),
         "ty_m": float(tr[1]),
         "rms_m": rms,
-        "fixes_used": float(end),
+        "fixes_used": end,
         "distance_m": float(path[end - 1]),
-        "t_end_ns": float(ft_in[end - 1]),
+        "t_end_ns": int(ft_in[end - 1]),
     }
     return Belief(t, p @ r.T + tr, "aligned_odometry"), fit
 

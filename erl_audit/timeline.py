@@ -41,10 +41,10 @@ class Computed:
     premises: list[tuple[int | None, int | None]]
     sensors: dict[str, m.SensorTrack]
     semantic_available: bool
-    alignment: dict[str, float] = field(default_factory=dict)
+    alignment: dict[str, float | int] = field(default_factory=dict)
 
 
-def _belief(log: DriveLog, config: AuditConfig) -> tuple[m.Belief, dict[str, float]]:
+def _belief(log: DriveLog, config: AuditConfig) -> tuple[m.Belief, dict[str, float | int]]:
     b = log.get("belief")
     if b is not None:
         return m.Belief(b.t_ns, m.position_of(b), "recorded"), {}
