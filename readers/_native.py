@@ -386,3 +386,32 @@ def checked_route(route: object) -> Route:
             "read the route file first."
         )
     return route
+
+
+def get_path(obj: Any, *path: str) -> Any:
+    """``obj[p0][p1]…`` through nested mappings, or None where the path breaks."""
+    for p in path:
+        if not isinstance(obj, Mapping):
+            return None
+        obj = obj.get(p)
+    return obj
+
+
+def build_log(
+    columns: Mapping[str, Any],
+    meta: LogMeta,
+    quality: tuple[Any, ...],
+    where: str,
+    salvaged: bool,
+) -> Any:
+    """The DriveLog of a read file; a damaged file whose salvage is unusable says so."""
+    from erl_audit.model import DriveLog
+
+    try:
+        return DriveLog(columns, meta, quality=quality)
+    except InputError as err:
+        if salvaged:
+            raise InputError(
+                f"{where} is damaged and what could be recovered is not usable: {err}"
+            ) from None
+        raise

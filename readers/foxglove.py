@@ -22,6 +22,7 @@ import orjson
 
 from readers import _mcap_io
 from readers._mcap_io import I64, ChannelDecoder, Columns, McapChannel
+from readers._native import get_path
 from readers.ros2 import is_truth_topic
 
 __all__ = ["foxglove_factory", "location_fix_columns", "pose_columns"]
@@ -126,12 +127,7 @@ def decode_location_fix_json(payloads: list[bytes], t_ns: I64) -> Columns:
     )
 
 
-def _get(obj: Any, *path: str) -> Any:
-    for p in path:
-        if not isinstance(obj, Mapping):
-            return None
-        obj = obj.get(p)
-    return obj
+_get = get_path
 
 
 def decode_pose_json(payloads: list[bytes], t_ns: I64) -> Columns:

@@ -691,14 +691,10 @@ def read_mcap_log(
         extra=extra,
         **fields,
     )
-    try:
-        return DriveLog(cols, meta, quality=tuple(content.quality) + tuple(quality))
-    except InputError as err:
-        if "salvage" in extra:
-            raise InputError(
-                f"{where} is damaged and what could be recovered is not usable: {err}"
-            ) from None
-        raise
+    log: DriveLog = _native.build_log(
+        cols, meta, tuple(content.quality) + tuple(quality), where, "salvage" in extra
+    )
+    return log
 
 
 def _has_line(route: object) -> bool:

@@ -27,7 +27,6 @@ from typing import Any
 import numpy as np
 import orjson
 
-from erl_audit.errors import InputError
 from erl_audit.model import CHANNELS, ChannelSpec, DriveLog, LogMeta, Route
 from readers import _mcap_io, _native
 from readers._mcap_io import I64, ChannelDecoder, Columns, DecoderFactory, McapChannel
@@ -259,11 +258,7 @@ def read_mcap(
         extra=extra,
         **fields,
     )
-    try:
-        return DriveLog(content.columns, meta, quality=tuple(content.quality))
-    except InputError as err:
-        if "salvage" in extra:
-            raise InputError(
-                f"{where} is damaged and what could be recovered is not usable: {err}"
-            ) from None
-        raise
+    log: DriveLog = _native.build_log(
+        content.columns, meta, tuple(content.quality), where, "salvage" in extra
+    )
+    return log

@@ -50,6 +50,7 @@ from erl_audit.errors import InputError
 from erl_audit.model import NO_TIME, QualityIssue
 from readers import _mcap_io
 from readers._mcap_io import I64, SKIPPED_KEY, ChannelDecoder, Columns, McapChannel
+from readers._native import get_path
 
 __all__ = [
     "PHASES",
@@ -146,12 +147,7 @@ def _moy_time(moy: int | None, ms: int | None, log_ns: int) -> int | None:
     return min((s + off for s in starts), key=lambda t: abs(t - log_ns))
 
 
-def _get(obj: Any, *path: str) -> Any:
-    for p in path:
-        if not isinstance(obj, Mapping):
-            return None
-        obj = obj.get(p)
-    return obj
+_get = get_path
 
 
 def _data(msg: Any) -> Mapping[str, Any] | None:
