@@ -4,7 +4,7 @@ Files (``--small`` makes tiny versions, for the CI smoke test):
 
 - ``drive_1h.mcap``: a 1-hour drive in the native format: odometry and belief at 50 Hz;
   GNSS, LiDAR, SPaT, lead and control at 10 Hz (540,000 messages). The 1-D route has a
-  stop bar every 400 m (about 110 of them); every third one is approached on red and the
+  stop bar every 400 m (95 in the hour); every third one is approached on red and the
   vehicle stops, waits and drives on at green; the others are passed on green. Faults are
   sprinkled in: GNSS dropouts with belief drift, GNSS multipath bias, LiDAR outages, stale
   SPaT, a green that ends sooner than announced, recorded fallbacks.

@@ -693,6 +693,19 @@ def _mb(n: int | None) -> str:
     return "n/a" if n is None else f"{n / 1e6:,.1f} MB"
 
 
+NOTES = """
+Reading the table: the monitor alone (`monitor`, `erl_audit.timeline.compute` on 36,000
+ticks of a 1-hour log with 10 Hz sensors) and the report writers (`html`, `rrd`: time of
+the writer alone, output size in the notes) are the per-part costs the core and report
+issues asked for. `naive` ran once (it takes ~20 s). The missed heavy-log targets are all
+in the MCAP engine (`readers/_mcap_io.py`): it decompresses and CRC-checks every chunk,
+including those that only hold the unneeded topic, then runs two more passes over the
+whole file (data-section CRC, input sha256). `benchmarks/profiles.md` has the profiles,
+the engine measured with each proposed change (`benchmarks/profile_engine.py`) and the
+changes themselves; no core (`erl_audit/*`) change was needed or made.
+"""
+
+
 def results_markdown(res: dict[str, Any]) -> str:
     M: dict[str, Measure] = res["measures"]
     mach = res["machine"]
@@ -764,6 +777,7 @@ def results_markdown(res: dict[str, Any]) -> str:
                 f"heavy_{name}: {need['chunks']} of {need['all_chunks']} chunks hold channels the "
                 f"audit needs, {_mb(need['bytes'])} of {_mb(need['file_bytes'])}."
             )
+    lines += ["", NOTES.strip()]
     idt = res["identity"]
     lines += ["", "### audit.json identity", ""]
     for f, e in idt["files"].items():
