@@ -21,16 +21,38 @@ Catching is narrow: the exceptions a damaged byte can raise here (``struct.error
 ``OverflowError``, ``MemoryError`` on a garbage size) are caught per record or chunk.
 Nothing in a log executes: no eval, no pickle.
 
+Chunks of unneeded topics are not read. When the file ends in a footer whose summary
+parses (and passes its CRC when it has one), the summary's channels are shown to the
+decoder factories before the scan, and a chunk whose ChunkIndex names only channels
+without a decoder is stepped over: not read, not decompressed, not CRC-checked; its
+messages are counted from the lengths of its MessageIndex records (which the ChunkIndex
+gives), so ``undecoded`` stays exact. The kernel is then told not to read ahead
+(``MADV_RANDOM``, and ``MADV_WILLNEED`` on what is read), else its readahead would pull the
+skipped chunks in anyway. A file without a valid summary is scanned whole, as before.
+
+Input hash: when no chunk is skipped, the sha256 of the whole file (and the data-section
+CRC) are computed in background threads that overlap the scan (hashlib and zlib release
+the GIL). When chunks are skipped the file is not read whole, so there is no whole-file
+sha256 (``McapContent.sha256`` is empty) and no data-section CRC (the chunk CRCs of every
+chunk read are still checked); instead ``McapContent.fingerprint`` is
+``"sha256:<hex>"`` of the file size in decimal and a newline, then every byte of the file
+outside the skipped chunk records, in file order (the header, every chunk read, every
+record between chunks, the summary and the footer). :func:`file_fingerprint` computes the
+same value without decoding anything.
+
 Cost of the integrity checks (STYLE.md §9): the chunk CRC (zlib.crc32 of the
 decompressed records) and the data-section CRC (one crc32 over the data section) are a few
-per cent of the read time on JSON logs; they are always on.
+per cent of the read time on JSON logs; they are always on for the chunks that are read.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import mmap
+import os
 import struct
+import threading
 import zlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -72,12 +94,23 @@ _U64 = struct.Struct("<Q")
 _CHUNK_HEAD = struct.Struct("<QQQI")  # start, end, uncompressed size, uncompressed crc
 _STATS = struct.Struct("<QHIIIIQQ")
 _CHAN_COUNT = struct.Struct("<HQ")
+_FOOTER = struct.Struct("<BQQQI")  # opcode, length, summary start, summary offset start, crc
+_CHUNK_INDEX = struct.Struct("<QQQQ")  # message start/end time, chunk offset, chunk length
+_DATA_END_LEN = 13  # a DataEnd record: opcode, length, data-section crc
+_MESSAGE_INDEX_HEAD = 15  # a MessageIndex record without entries; each entry is 16 bytes
 
 #: Messages held per channel before they are decoded into columns (bounds memory).
 BATCH = 65_536
 #: Largest chunk this reader will decompress (a garbage size must not allocate gigabytes).
 MAX_CHUNK_BYTES = 1 << 31
 _INT64_MAX = int(np.iinfo(np.int64).max)
+#: What ``meta.extra["input_hash"]`` says when the input hash is a fingerprint.
+FINGERPRINT_NOTE = "fingerprint (chunks of unneeded topics not read)"
+#: Files at least this large hash in background threads while the scan runs.
+BACKGROUND_HASH_MIN = 32 << 20
+_HASH_BLOCK = 64 << 20
+#: How far ahead of the scan the kernel is asked to read when chunks are skipped.
+_PREFETCH = 16 << 20
 
 #: What a damaged byte can raise while parsing or decompressing; caught per record/chunk.
 _DAMAGE: tuple[type[BaseException], ...] = (
@@ -192,10 +225,11 @@ class McapContent:
     quality: list[QualityIssue]
     undecoded: dict[str, int]
     salvage: dict[str, object]
-    sha256: str
+    sha256: str  # of the whole file; "" when chunks of unneeded topics were not read
     profile: str = ""
     library: str = ""
     decoders: dict[str, str] = field(default_factory=dict)
+    fingerprint: str = ""  # "sha256:<hex>" when chunks were not read (module docstring)
 
 
 def _read_str(buf: bytes | memoryview, p: int) -> tuple[str, int]:
@@ -219,6 +253,343 @@ def _read_map(buf: bytes | memoryview, p: int) -> tuple[dict[str, str], int]:
         v, p = _read_str(buf, p)
         out[k] = v
     return out, end
+
+
+def _parse_schema(body: bytes | memoryview) -> McapSchema:
+    (sid,) = _U16.unpack_from(body, 0)
+    name, p = _read_str(body, 2)
+    enc, p = _read_str(body, p)
+    (n,) = _U32.unpack_from(body, p)
+    data = bytes(body[p + 4 : p + 4 + n])
+    if len(data) != n:
+        raise _Damage("a schema runs past the end of its record")
+    return McapSchema(sid, name, enc, data)
+
+
+def _parse_channel(body: bytes | memoryview) -> tuple[int, int, str, str, dict[str, str]]:
+    """(channel id, schema id, topic, message encoding, metadata) of a Channel record."""
+    (cid, sid) = struct.unpack_from("<HH", body, 0)
+    topic, p = _read_str(body, 4)
+    enc, p = _read_str(body, p)
+    meta, _ = _read_map(body, p)
+    return cid, sid, topic, enc, meta
+
+
+# ---------------------------------------------------------------------- the summary
+
+
+@dataclass(frozen=True)
+class _IndexedChunk:
+    """A chunk as the summary's ChunkIndex describes it."""
+
+    start: int
+    length: int  # of the whole Chunk record
+    t_start: int
+    t_end: int
+    #: messages per channel id, from the lengths of the chunk's MessageIndex records;
+    #: None when the index does not give them (such a chunk is always read)
+    counts: dict[int, int] | None
+    index_end: int  # where the chunk's MessageIndex records end
+
+    @property
+    def end(self) -> int:
+        return self.start + self.length
+
+
+@dataclass(frozen=True)
+class _Summary:
+    channels: dict[int, McapChannel]
+    chunks: list[_IndexedChunk]
+    channel_counts: dict[int, int] | None  # Statistics.channel_message_counts
+    crc_checked: bool  # the summary passed its CRC (False: it has none)
+
+
+def _index_counts(first: int, total: int, offsets: dict[int, int]) -> dict[int, int] | None:
+    """Messages per channel of a chunk, from where its MessageIndex records lie: they follow
+    the chunk back to back, ``total`` bytes from ``first``, each 15 + 16 × n bytes."""
+    if not offsets:
+        return None  # the chunk's channels are unknown
+    order = sorted(offsets.items(), key=lambda kv: kv[1])
+    if order[0][1] != first:
+        return None
+    out: dict[int, int] = {}
+    for i, (cid, at) in enumerate(order):
+        nxt = order[i + 1][1] if i + 1 < len(order) else first + total
+        n, rest = divmod(nxt - at - _MESSAGE_INDEX_HEAD, 16)
+        if n < 0 or rest:
+            return None
+        out[cid] = n
+    return out
+
+
+def _parse_chunk_index(body: memoryview) -> _IndexedChunk:
+    t0, t1, start, length = _CHUNK_INDEX.unpack_from(body, 0)
+    (nbytes,) = _U32.unpack_from(body, 32)
+    p, end = 36, 36 + nbytes
+    if end + 8 > len(body) or nbytes % _CHAN_COUNT.size:
+        raise _Damage("a chunk index is corrupt")
+    offsets: dict[int, int] = {}
+    while p < end:
+        cid, at = _CHAN_COUNT.unpack_from(body, p)
+        offsets[cid] = at
+        p += _CHAN_COUNT.size
+    (index_len,) = _U64.unpack_from(body, end)
+    counts = _index_counts(start + length, index_len, offsets)
+    return _IndexedChunk(start, length, t0, t1, counts, start + length + index_len)
+
+
+def _parse_channel_counts(body: memoryview) -> dict[int, int]:
+    (nbytes,) = _U32.unpack_from(body, _STATS.size)
+    p, end = _STATS.size + 4, _STATS.size + 4 + nbytes
+    if end > len(body) or nbytes % _CHAN_COUNT.size:
+        raise _Damage("the statistics are corrupt")
+    out: dict[int, int] = {}
+    while p < end:
+        cid, n = _CHAN_COUNT.unpack_from(body, p)
+        out[cid] = n
+        p += _CHAN_COUNT.size
+    return out
+
+
+def _footer(mm: mmap.mmap | bytes) -> tuple[int, int, int] | None:
+    """(footer offset, summary start, summary crc) when the file ends in a footer."""
+    size = len(mm)
+    at = size - 8 - _FOOTER.size
+    if at < 8 or mm[size - 8 :] != MAGIC:
+        return None
+    op, length, start, _, crc = _FOOTER.unpack_from(mm, at)
+    if op != OP_FOOTER or length != _FOOTER.size - 9 or start > at or 0 < start < 8:
+        return None
+    return at, start, crc
+
+
+def _data_end(mm: mmap.mmap | bytes) -> tuple[int, int] | None:
+    """(offset, crc) of the DataEnd record when it sits where the footer says it must."""
+    foot = _footer(mm)
+    if foot is None:
+        return None
+    at = (foot[1] or foot[0]) - _DATA_END_LEN
+    if at < 8 or _REC.unpack_from(mm, at) != (OP_DATA_END, 4):
+        return None
+    return at, int(_U32.unpack_from(mm, at + 9)[0])
+
+
+def _read_summary(mm: mmap.mmap | bytes) -> _Summary | None:
+    """The summary's channels, chunk indexes and message counts; None when the file has no
+    summary, or it fails its CRC or does not parse (the file is then scanned whole)."""
+    foot = _footer(mm)
+    if foot is None or foot[1] == 0:
+        return None
+    at, start, crc = foot
+    _advise(mm, mmap.MADV_WILLNEED, start, len(mm) - start)
+    schemas: dict[int, McapSchema] = {}
+    raw: list[tuple[int, int, str, str, dict[str, str]]] = []
+    chunks: list[_IndexedChunk] = []
+    counts: dict[int, int] | None = None
+    with memoryview(mm) as whole, whole[start:at] as summary:
+        if crc != 0:
+            with whole[start : len(mm) - 12] as covered:
+                if zlib.crc32(covered) != crc:
+                    return None
+        p, n = 0, len(summary)
+        try:
+            while p < n:
+                op, length = _REC.unpack_from(summary, p)
+                end = p + 9 + length
+                if end > n:
+                    return None
+                with summary[p + 9 : end] as body:
+                    if op == OP_SCHEMA:
+                        schema = _parse_schema(body)
+                        schemas.setdefault(schema.id, schema)
+                    elif op == OP_CHANNEL:
+                        raw.append(_parse_channel(body))
+                    elif op == OP_CHUNK_INDEX:
+                        chunks.append(_parse_chunk_index(body))
+                    elif op == OP_STATISTICS:
+                        counts = _parse_channel_counts(body)
+                p = end
+        except _CATCH:
+            return None
+    channels: dict[int, McapChannel] = {}
+    for cid, sid, topic, enc, meta in raw:
+        if cid not in channels and (sid == 0 or sid in schemas):
+            channels[cid] = McapChannel(cid, topic, enc, meta, schemas.get(sid))
+    chunks.sort(key=lambda c: c.start)
+    return _Summary(channels, chunks, counts, crc != 0)
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """What a scan with chunks of unneeded channels does not read."""
+
+    unneeded: dict[int, _IndexedChunk]  # the chunks not read, by offset
+    #: where the walk resumes after the chunk at an offset: past the chunk (and its message
+    #: indexes) for a chunk not read; past the message indexes of a chunk read intact
+    resume: dict[int, int]
+    ends: dict[int, int]  # where each chunk record ends, by offset (as indexed)
+    unread: list[tuple[int, int]]  # the byte ranges not read, in file order
+
+
+def _make_plan(
+    mm: mmap.mmap | bytes,
+    summary: _Summary,
+    needed: Callable[[McapChannel], bool],
+) -> _Plan | None:
+    """The chunks that hold only channels nothing decodes, or None when there are none.
+
+    A chunk qualifies when its index names its channels and their message counts, every
+    one a summary channel ``needed`` says no to. Without a summary CRC, a Chunk record of
+    the indexed length must start at its offset, and the message indexes are walked; with
+    one, the index is trusted and the message indexes (16 bytes a message, not needed
+    unless a chunk is lost) are stepped over too. None qualifies when the counts exceed
+    the statistics'.
+    """
+    size = len(mm)
+    wanted = {cid: needed(ch) for cid, ch in summary.channels.items()}
+
+    def sane(c: _IndexedChunk) -> bool:
+        return c.start >= 8 and c.length > 9 and c.end <= c.index_end <= size
+
+    unneeded: dict[int, _IndexedChunk] = {}
+    for c in summary.chunks:
+        if c.counts and sane(c) and all(wanted.get(cid, True) is False for cid in c.counts):
+            unneeded[c.start] = c
+    if not unneeded:
+        return None
+    if not summary.crc_checked:
+        for start in unneeded:
+            _advise(mm, mmap.MADV_WILLNEED, start, 9)
+        unneeded = {
+            k: c for k, c in unneeded.items() if _REC.unpack_from(mm, k) == (OP_CHUNK, c.length - 9)
+        }
+    if summary.channel_counts is not None:
+        total: dict[int, int] = {}
+        for c in unneeded.values():
+            for cid, n in (c.counts or {}).items():
+                total[cid] = total.get(cid, 0) + n
+        if any(n > summary.channel_counts.get(cid, 0) for cid, n in total.items()):
+            return None
+    if not unneeded:
+        return None
+    resume: dict[int, int] = {}
+    ends: dict[int, int] = {}
+    unread: list[tuple[int, int]] = []
+    pos = 0
+    for c in summary.chunks:
+        if c.start < pos:
+            return None  # overlapping index entries: do not trust them
+        if c.start in unneeded:
+            resume[c.start] = c.index_end if summary.crc_checked else c.end
+            unread.append((c.start, resume[c.start]))
+        elif summary.crc_checked and c.counts is not None and sane(c) and c.index_end > c.end:
+            resume[c.start] = c.index_end
+            unread.append((c.end, c.index_end))
+        pos = max(c.end, resume.get(c.start, c.end))
+        ends[c.start] = c.end
+    return _Plan(unneeded, resume, ends, unread)
+
+
+def _read_ranges(size: int, unread: list[tuple[int, int]]) -> list[tuple[int, int]]:
+    """The byte ranges of the file outside ``unread`` (sorted, disjoint), in file order."""
+    out: list[tuple[int, int]] = []
+    pos = 0
+    for a, b in unread:
+        if a > pos:
+            out.append((pos, a))
+        pos = max(pos, b)
+    if pos < size:
+        out.append((pos, size))
+    return out
+
+
+def _fingerprint(mm: mmap.mmap | bytes, unread: list[tuple[int, int]]) -> str:
+    """``sha256:<hex>`` of the file size in decimal and a newline, then every byte of the
+    file outside the ``unread`` ranges, in file order."""
+    digest = hashlib.sha256(b"%d\n" % len(mm))
+    with memoryview(mm) as whole:
+        for a, b in _read_ranges(len(mm), unread):
+            with whole[a:b] as part:
+                digest.update(part)
+    return "sha256:" + digest.hexdigest()
+
+
+def _advise(mm: mmap.mmap | bytes, option: int, start: int = 0, length: int | None = None) -> None:
+    """``mm.madvise`` where it exists (Linux; a hint, so failures are ignored)."""
+    if not isinstance(mm, mmap.mmap) or not hasattr(mm, "madvise"):
+        return
+    size = len(mm)
+    if start >= size:
+        return
+    a = start - start % mmap.PAGESIZE
+    stop = size if length is None else min(size, start + length)
+    with contextlib.suppress(OSError, ValueError):
+        mm.madvise(option, a, stop - a)
+
+
+class _Hashes:
+    """The whole file's sha256 and its data-section CRC, computed by background threads
+    while the scan runs (hashlib and zlib release the GIL on large buffers)."""
+
+    def __init__(self, mm: mmap.mmap | bytes, crc_end: int | None) -> None:
+        self.mm = mm
+        self.crc_end = crc_end
+        self._stop = threading.Event()
+        self._sha = ""
+        self._crc: int | None = None
+        self._sha_thread = threading.Thread(target=self._run_sha, name="mcap-sha256", daemon=True)
+        self._crc_thread = threading.Thread(target=self._run_crc, name="mcap-crc", daemon=True)
+        self._sha_thread.start()
+        if crc_end is not None:
+            self._crc_thread.start()
+
+    def _blocks(self, end: int, update: Callable[[memoryview], None]) -> bool:
+        with memoryview(self.mm) as whole:
+            for a in range(0, end, _HASH_BLOCK):
+                if self._stop.is_set():
+                    return False
+                with whole[a : min(a + _HASH_BLOCK, end)] as part:
+                    update(part)
+        return True
+
+    def _run_sha(self) -> None:
+        digest = hashlib.sha256()
+        try:
+            if self._blocks(len(self.mm), digest.update):
+                self._sha = digest.hexdigest()
+        except (OSError, ValueError, MemoryError):
+            pass  # sha() then hashes in the caller's thread (and raises there)
+
+    def _run_crc(self) -> None:
+        crc = 0
+
+        def update(part: memoryview) -> None:
+            nonlocal crc
+            crc = zlib.crc32(part, crc)
+
+        try:
+            if self.crc_end is not None and self._blocks(self.crc_end, update):
+                self._crc = crc
+        except (OSError, ValueError, MemoryError):
+            pass
+
+    def crc(self, end: int) -> int | None:
+        """The CRC32 of the file's first ``end`` bytes, when that is what the thread hashed."""
+        if end != self.crc_end:
+            return None
+        self._crc_thread.join()
+        return self._crc
+
+    def sha(self) -> str:
+        self._sha_thread.join()
+        return self._sha or _sha256(self.mm)
+
+    def close(self) -> None:
+        """Stop (if still running) and wait: the map must not close under a thread."""
+        self._stop.set()
+        self._sha_thread.join()
+        if self._crc_thread.is_alive():
+            self._crc_thread.join()
 
 
 def _fill(kind: str, n: int) -> npt.NDArray[Any]:
@@ -280,35 +651,88 @@ class _Scan:
         self._open_loss: _Loss | None = None  # a skipped chunk awaiting its message indexes
         self._loss_waiting_t_end: list[_Loss] = []
         self._zstd = zstandard.ZstdDecompressor()
+        # factory answers given before the scan (for the summary's channels)
+        self._answers: dict[int, tuple[McapChannel, ChannelDecoder | None]] = {}
+        self.unneeded: dict[int, _IndexedChunk] = {}  # chunks not read, by offset
+        self.resume: dict[int, int] = {}  # see _Plan
+        self.ends: dict[int, int] = {}
+        self.unread_ranges: list[tuple[int, int]] = []
+        self.summary_channels: dict[int, McapChannel] = {}  # set when chunks are not read
+        self.unread: dict[int, int] = {}  # channel id -> messages in chunks not read
+        self.chunks_unread = 0
+        self.hashes: _Hashes | None = None
+        self._ranges: list[tuple[int, int]] = []  # what is read, for MADV_WILLNEED
+        self._adv_i = 0
+        self._adv_pos = 0
 
-    # ------------------------------------------------------------------ channels
-    def _schema(self, body: bytes | memoryview) -> None:
-        (sid,) = _U16.unpack_from(body, 0)
-        name, p = _read_str(body, 2)
-        enc, p = _read_str(body, p)
-        (n,) = _U32.unpack_from(body, p)
-        data = bytes(body[p + 4 : p + 4 + n])
-        if len(data) != n:
-            raise _Damage("a schema runs past the end of its record")
-        if sid not in self.schemas:
-            self.schemas[sid] = McapSchema(sid, name, enc, data)
-
-    def _channel(self, body: bytes | memoryview) -> None:
-        (cid, sid) = struct.unpack_from("<HH", body, 0)
-        topic, p = _read_str(body, 4)
-        enc, p = _read_str(body, p)
-        meta, _ = _read_map(body, p)
-        if cid in self.channels:
-            return
-        if sid != 0 and sid not in self.schemas:
-            return  # its schema is not known (yet): a later copy (summary) may resolve it
-        ch = McapChannel(cid, topic, enc, meta, self.schemas.get(sid))
-        self.channels[cid] = ch
+    # ------------------------------------------------------------------ the plan
+    def _ask(self, ch: McapChannel) -> ChannelDecoder | None:
+        """The factories' answer for ``ch`` (asked once per channel id)."""
+        known = self._answers.get(ch.id)
+        if known is not None and known[0] == ch:
+            return known[1]
         decoder = None
         for factory in self.factories:
             decoder = factory(ch)
             if decoder is not None:
                 break
+        self._answers[ch.id] = (ch, decoder)
+        return decoder
+
+    def plan(self, summary: _Summary) -> None:
+        """Ask the factories about the summary's channels; choose the chunks not to read."""
+        plan = _make_plan(self.mm, summary, lambda ch: self._ask(ch) is not None)
+        if plan is None:
+            return
+        self.unneeded, self.resume, self.ends = plan.unneeded, plan.resume, plan.ends
+        self.unread_ranges = plan.unread
+        self.summary_channels = summary.channels
+        self._ranges = _read_ranges(self.size, plan.unread)
+        self._prefetch(0)
+
+    def _prefetch(self, pos: int) -> None:
+        """Ask the kernel for what the scan reads in the next _PREFETCH bytes after ``pos``."""
+        target = min(pos + _PREFETCH, self.size)
+        ranges = self._ranges
+        while self._adv_i < len(ranges):
+            a, b = ranges[self._adv_i]
+            a = max(a, self._adv_pos)
+            if a >= target:
+                break
+            stop = min(b, target)
+            if stop > a:
+                _advise(self.mm, mmap.MADV_WILLNEED, a, stop - a)
+            self._adv_pos = stop
+            if stop < b:
+                break
+            self._adv_i += 1
+
+    def _step_over(self, c: _IndexedChunk) -> None:
+        """A chunk of unneeded channels: count its messages, do not read it."""
+        for cid, n in (c.counts or {}).items():
+            self.unread[cid] = self.unread.get(cid, 0) + n
+        self.chunks_unread += 1
+        if c.t_start <= c.t_end <= _INT64_MAX:
+            self._good_time(c.t_start, c.t_end)
+
+    # ------------------------------------------------------------------ channels
+    def _schema(self, body: bytes | memoryview) -> None:
+        schema = _parse_schema(body)
+        if schema.id not in self.schemas:
+            self.schemas[schema.id] = schema
+
+    def _channel(self, body: bytes | memoryview) -> None:
+        cid, sid, topic, enc, meta = _parse_channel(body)
+        if cid in self.channels:
+            return
+        if sid != 0 and sid not in self.schemas:
+            return  # its schema is not known (yet): a later copy (summary) may resolve it
+        self._register(McapChannel(cid, topic, enc, meta, self.schemas.get(sid)))
+
+    def _register(self, ch: McapChannel) -> None:
+        cid = ch.id
+        self.channels[cid] = ch
+        decoder = self._ask(ch)
         waiting = self.orphans.pop(cid, None)
         if decoder is None:
             self.skipped[cid] = len(waiting[1]) if waiting else 0
@@ -321,6 +745,18 @@ class _Scan:
         if cid in self.skipped:
             self.skipped[cid] += 1
             return
+        late = self.summary_channels.get(cid)
+        if late is not None and cid not in self.channels:
+            # its definition sat in a chunk that was not read: the summary's copy stands in
+            self._register(late)
+            pending = self.pend.get(cid)
+            if pending is not None:
+                pending[0].append(bytes(data[a:b]))
+                pending[1].append(t)
+                return
+            if cid in self.skipped:
+                self.skipped[cid] += 1
+                return
         orphan = self.orphans.get(cid)
         if orphan is None:
             orphan = self.orphans[cid] = ([], [])
@@ -501,6 +937,15 @@ class _Scan:
         off = 8
         try:
             while off < size:
+                if self._ranges:
+                    if off + _PREFETCH // 2 >= self._adv_pos:
+                        self._prefetch(off)
+                    hop = self.unneeded.get(off)
+                    if hop is not None:
+                        self._open_loss = None
+                        self._step_over(hop)
+                        off = self.resume[off]
+                        continue
                 if off + 9 > size:
                     self._add_loss(
                         _Loss("truncated", off, size - off, "the file ends inside a record")
@@ -562,6 +1007,8 @@ class _Scan:
                 if op == OP_FOOTER:
                     self.footer = True
                     break
+                if op == OP_CHUNK and self._open_loss is None and self.ends.get(off) == end:
+                    end = self.resume.get(off, end)  # a chunk read intact: skip its indexes
                 off = end
         finally:
             view.release()
@@ -591,6 +1038,9 @@ class _Scan:
 
     def _crc_upto(self, off: int) -> int:
         """CRC32 of the file's first ``off`` bytes, without copying them."""
+        done = None if self.hashes is None else self.hashes.crc(off)
+        if done is not None:
+            return done
         with memoryview(self.mm) as whole, whole[:off] as head:
             return zlib.crc32(head)
 
@@ -629,7 +1079,7 @@ class _Scan:
         elif op == OP_DATA_END:
             self.data_end = True
             (crc,) = _U32.unpack_from(body, 0)
-            if crc != 0 and not self.losses and self._crc_upto(off) != crc:
+            if crc != 0 and not self.losses and not self.unneeded and self._crc_upto(off) != crc:
                 self.losses.append(
                     _Loss(
                         "data_crc",
@@ -667,22 +1117,78 @@ def read_mcap_content(
         raise InputError(f"MCAP file {name!r} cannot be opened ({err.strerror}).") from None
     if size == 0:
         raise InputError(f"MCAP file {name!r} is empty (0 bytes).")
+    fingerprint = ""
     try:
         with path.open("rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+            # no readahead until it is known what will be read (a summary at the end of a
+            # file of unneeded chunks would otherwise pull megabytes around it)
+            _advise(mm, mmap.MADV_RANDOM)
             scan = _Scan(mm, list(DECODER_FACTORIES if factories is None else factories))
+            summary = _read_summary(mm) if mm[:8] == MAGIC else None
+            if summary is not None:
+                scan.plan(summary)
+            if not scan.unneeded:
+                _advise(mm, mmap.MADV_NORMAL)
+                if size >= BACKGROUND_HASH_MIN and mm[:8] == MAGIC:
+                    end = _data_end(mm)
+                    scan.hashes = _Hashes(mm, None if end is None or end[1] == 0 else end[0])
             try:
                 scan.run()
+                if scan.unneeded:
+                    sha, fingerprint = "", _fingerprint(mm, scan.unread_ranges)
+                else:
+                    sha = _sha256(mm) if scan.hashes is None else scan.hashes.sha()
             except _NotMcap:
                 raise InputError(
                     f"File {name!r} is not an MCAP file (it does not start with the MCAP magic bytes)."
                 ) from None
-            sha = _sha256(mm)
+            finally:
+                if scan.hashes is not None:
+                    scan.hashes.close()
     except OSError as err:
         raise InputError(f"MCAP file {name!r} cannot be read ({err.strerror}).") from None
-    return _assemble(scan, name, sha, aux)
+    return _assemble(scan, name, sha, aux, fingerprint)
 
 
-def _assemble(scan: _Scan, name: str, sha: str, aux: bool = False) -> McapContent:
+def file_fingerprint(
+    path: str | os.PathLike[str], factories: list[DecoderFactory] | None = None
+) -> str:
+    """What a read of the MCAP file ``path`` records as its input hash, computed without
+    decoding anything: the fingerprint (``"sha256:<hex>"``, see the module docstring) when
+    chunks of unneeded topics would not be read, else the sha256 (hex) of the whole file.
+
+    ``factories`` default to the registered ones (every reader plugin loaded), as for a read
+    without a mapping. Reads only what such a read reads. Any other file (not an MCAP file,
+    no valid summary) gets the sha256 of its bytes. Raises InputError when it cannot be read.
+    """
+    p = Path(path)
+    if factories is None:
+        import readers
+
+        readers._load_plugins()
+        factories = list(DECODER_FACTORIES)
+    try:
+        if p.stat().st_size == 0:
+            return hashlib.sha256(b"").hexdigest()
+        with p.open("rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+            _advise(mm, mmap.MADV_RANDOM)
+            summary = _read_summary(mm) if mm[:8] == MAGIC else None
+            if summary is not None:
+                scan = _Scan(mm, list(factories))
+                plan = _make_plan(mm, summary, lambda ch: scan._ask(ch) is not None)
+                if plan is not None:
+                    for a, b in _read_ranges(len(mm), plan.unread):
+                        _advise(mm, mmap.MADV_WILLNEED, a, b - a)
+                    return _fingerprint(mm, plan.unread)
+            _advise(mm, mmap.MADV_SEQUENTIAL)
+            return _sha256(mm)
+    except OSError as err:
+        raise InputError(f"File {str(p)!r} cannot be read ({err.strerror}).") from None
+
+
+def _assemble(
+    scan: _Scan, name: str, sha: str, aux: bool = False, fingerprint: str = ""
+) -> McapContent:
     recovered_ids = {cid: scan.msg_count.get(cid, 0) for cid in scan.parts}
     n_msgs = _messages_recovered(scan)
     by_channel: dict[str, list[int]] = {}
@@ -729,7 +1235,13 @@ def _assemble(scan: _Scan, name: str, sha: str, aux: bool = False) -> McapConten
                     severity="major" if not scan.parts[cid] else "minor",
                 )
             )
-    undecoded = {scan.channels[c].topic: n for c, n in sorted(scan.skipped.items())}
+    counted = dict(scan.skipped)
+    for cid, n in scan.unread.items():
+        counted[cid] = counted.get(cid, 0) + n
+    undecoded = {
+        (scan.channels.get(c) or scan.summary_channels[c]).topic: n
+        for c, n in sorted(counted.items())
+    }
     orphaned = sum(len(t) for _, t in scan.orphans.values())
     salvage = _salvage_summary(scan, n_msgs, orphaned)
     quality.extend(_loss_issues(scan, n_msgs, orphaned))
@@ -761,12 +1273,13 @@ def _assemble(scan: _Scan, name: str, sha: str, aux: bool = False) -> McapConten
         profile=scan.profile,
         library=scan.library,
         decoders=decoders,
+        fingerprint=fingerprint,
     )
 
 
 def _messages_recovered(scan: _Scan) -> int:
     """Messages read intact: decoded (or rejected by their decoder) plus counted-only ones."""
-    return sum(scan.msg_count.values()) + sum(scan.skipped.values())
+    return sum(scan.msg_count.values()) + sum(scan.skipped.values()) + sum(scan.unread.values())
 
 
 def _salvage_summary(scan: _Scan, recovered: int, orphaned: int) -> dict[str, object]:
@@ -779,7 +1292,7 @@ def _salvage_summary(scan: _Scan, recovered: int, orphaned: int) -> dict[str, ob
         lost = sum(known)
     else:
         lost = None if serious else 0
-    return {
+    out: dict[str, object] = {
         "messages_recovered": recovered,
         "messages_lost": lost,
         "chunks_read": scan.chunks_ok,
@@ -789,6 +1302,12 @@ def _salvage_summary(scan: _Scan, recovered: int, orphaned: int) -> dict[str, ob
         "orphaned_messages": orphaned,
         "summary_present": scan.footer,
     }
+    if scan.unneeded:
+        out["chunks_not_read"] = scan.chunks_unread
+        out["data_crc"] = (
+            f"not verified ({scan.chunks_unread} chunk(s) of unneeded topics not read)"
+        )
+    return out
 
 
 def _loss_issues(scan: _Scan, recovered: int, orphaned: int) -> list[QualityIssue]:

@@ -665,6 +665,9 @@ def read_mcap_log(
     extra.update(more)
     if content.undecoded:
         extra["undecoded_topics"] = content.undecoded
+    if content.fingerprint:
+        extra["input_fingerprint"] = content.fingerprint
+        extra["input_hash"] = _mcap_io.FINGERPRINT_NOTE
     if content.decoders:
         extra["decoders"] = dict(content.decoders)
     if any(q.kind == "corruption" for q in content.quality):

@@ -248,6 +248,9 @@ def read_mcap(
         fields["route"] = _native.checked_route(route)
     if content.undecoded:
         extra["undecoded_topics"] = content.undecoded
+    if content.fingerprint:
+        extra["input_fingerprint"] = content.fingerprint
+        extra["input_hash"] = _mcap_io.FINGERPRINT_NOTE
     if content.quality and any(q.kind == "corruption" for q in content.quality):
         extra["salvage"] = content.salvage
     meta = LogMeta(
