@@ -687,6 +687,10 @@ class _Scan:
         self.unneeded, self.resume, self.ends = plan.unneeded, plan.resume, plan.ends
         self.unread_ranges = plan.unread
         self.summary_channels = summary.channels
+        # a definition may sit in a chunk that is not read: the summary's copies stand in,
+        # all of them now (channel id order), so the order does not depend on the skips
+        for ch in summary.channels.values():
+            self._register(ch)
         self._ranges = _read_ranges(self.size, plan.unread)
         self._prefetch(0)
 
@@ -745,18 +749,6 @@ class _Scan:
         if cid in self.skipped:
             self.skipped[cid] += 1
             return
-        late = self.summary_channels.get(cid)
-        if late is not None and cid not in self.channels:
-            # its definition sat in a chunk that was not read: the summary's copy stands in
-            self._register(late)
-            pending = self.pend.get(cid)
-            if pending is not None:
-                pending[0].append(bytes(data[a:b]))
-                pending[1].append(t)
-                return
-            if cid in self.skipped:
-                self.skipped[cid] += 1
-                return
         orphan = self.orphans.get(cid)
         if orphan is None:
             orphan = self.orphans[cid] = ([], [])
@@ -1151,16 +1143,26 @@ def read_mcap_content(
 
 
 def file_fingerprint(
-    path: str | os.PathLike[str], factories: list[DecoderFactory] | None = None
+    path: str | os.PathLike[str],
+    factories: list[DecoderFactory] | None = None,
+    *,
+    mapping: object | None = None,
 ) -> str:
     """What a read of the MCAP file ``path`` records as its input hash, computed without
     decoding anything: the fingerprint (``"sha256:<hex>"``, see the module docstring) when
     chunks of unneeded topics would not be read, else the sha256 (hex) of the whole file.
 
-    ``factories`` default to the registered ones (every reader plugin loaded), as for a read
-    without a mapping. Reads only what such a read reads. Any other file (not an MCAP file,
-    no valid summary) gets the sha256 of its bytes. Raises InputError when it cannot be read.
+    ``factories`` default to those of ``readers.open_log`` with ``mapping`` (a mapping file
+    or LogMapping; None: the registered factories, every reader plugin loaded). Reads only
+    what such a read reads. Any other file (not an MCAP file, no valid summary) gets the
+    sha256 of its bytes. Raises InputError when it cannot be read.
     """
+    if factories is None:
+        import readers
+        from readers.mapping import checked_mapping, mapping_factories
+
+        readers._load_plugins()
+        factories = mapping_factories(checked_mapping(mapping))
     p = Path(path)
     if factories is None:
         import readers
