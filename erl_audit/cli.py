@@ -280,10 +280,22 @@ def _wanted_outputs(opts: AuditOptions) -> tuple[str, ...]:
     )
 
 
-def _file_sha(path: Path | None) -> str | None:
+def _file_sha(
+    path: Path | None, fingerprint_above: int = 512 << 20, mapping: Path | None = None
+) -> str | None:
+    """What identifies an input's bytes for "skip unchanged logs": the sha256 of the file
+    (or folder); for a file above ``fingerprint_above`` bytes, the reader's fingerprint
+    (``readers._mcap_io.file_fingerprint`` with the log's ``mapping``: an MCAP whose chunks
+    of unneeded topics are not read is not read whole; any other file gets its sha256)."""
     from erl_audit.fleet import input_sha256
 
-    return None if path is None or not path.exists() else input_sha256(path)
+    if path is None or not path.exists():
+        return None
+    if path.is_file() and path.stat().st_size > fingerprint_above:
+        from readers._mcap_io import file_fingerprint
+
+        return file_fingerprint(path, mapping=mapping)
+    return input_sha256(path)
 
 
 def _current_audit(
@@ -321,7 +333,7 @@ def process_log(task: Any, opts: AuditOptions) -> LogSummary:
 
     from erl_audit import __version__
     from erl_audit.audit import audit
-    from erl_audit.fleet import config_sha256, input_sha256, summarize_audit, write_job_file
+    from erl_audit.fleet import config_sha256, summarize_audit, write_job_file
     from erl_audit.output import result_dict, write_core_outputs
 
     t0 = time.perf_counter()
@@ -335,7 +347,7 @@ def process_log(task: Any, opts: AuditOptions) -> LogSummary:
         raise InputError(f"Log {str(path)!r} does not exist.")
     job_key: dict[str, Any] = {
         "source": str(path),
-        "input_sha256": input_sha256(path),
+        "input_sha256": _file_sha(path, mapping=opts.mapping),
         "mapping_sha256": _file_sha(opts.mapping),
         "route_sha256": _file_sha(opts.route),
     }
