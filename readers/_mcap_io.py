@@ -13,8 +13,8 @@ file is a truncation; when the record framing is lost mid-file the scan resynchr
 the next chunk header it can verify. Each loss becomes a ``QualityIssue(kind="corruption",
 severity="major")`` with the bytes lost, the time range around it and, when the file's
 message indexes or statistics say so, the messages lost. The summary section is never
-needed (a file without one is simply streamed); it is only used to resolve channels whose
-definition sat in a lost chunk and to count losses.
+needed (a file without one is simply streamed); it is used to resolve channels whose
+definition sat in a lost chunk, to count losses, and to step over unneeded chunks.
 
 Catching is narrow: the exceptions a damaged byte can raise here (``struct.error``,
 ``ValueError``, ``IndexError``, ``zstandard.ZstdError``, lz4's ``RuntimeError``,
@@ -23,21 +23,26 @@ Nothing in a log executes: no eval, no pickle.
 
 Chunks of unneeded topics are not read. When the file ends in a footer whose summary
 parses (and passes its CRC when it has one), the summary's channels are shown to the
-decoder factories before the scan, and a chunk whose ChunkIndex names only channels
-without a decoder is stepped over: not read, not decompressed, not CRC-checked; its
-messages are counted from the lengths of its MessageIndex records (which the ChunkIndex
-gives), so ``undecoded`` stays exact. The kernel is then told not to read ahead
-(``MADV_RANDOM``, and ``MADV_WILLNEED`` on what is read), else its readahead would pull the
-skipped chunks in anyway. A file without a valid summary is scanned whole, as before.
+decoder factories before the scan (and registered then, in channel id order), and a chunk
+whose ChunkIndex names only channels without a decoder is stepped over: not read, not
+decompressed, not CRC-checked; its messages are counted from the lengths of its
+MessageIndex records, which the ChunkIndex gives, so ``undecoded`` stays exact. With a
+summary CRC the index is trusted, and the MessageIndex records of every chunk (16 bytes a
+message, needed only to count a lost chunk's messages) are stepped over too; without one,
+each skipped chunk's record header is checked first and the message indexes are walked.
+The kernel is told not to read ahead (``MADV_RANDOM``, and ``MADV_WILLNEED`` on what is
+read, 16 MiB ahead of the scan), else its readahead would pull the skipped chunks in
+anyway. A file without a valid summary is scanned whole, as before.
 
-Input hash: when no chunk is skipped, the sha256 of the whole file (and the data-section
-CRC) are computed in background threads that overlap the scan (hashlib and zlib release
-the GIL). When chunks are skipped the file is not read whole, so there is no whole-file
-sha256 (``McapContent.sha256`` is empty) and no data-section CRC (the chunk CRCs of every
-chunk read are still checked); instead ``McapContent.fingerprint`` is
-``"sha256:<hex>"`` of the file size in decimal and a newline, then every byte of the file
-outside the skipped chunk records, in file order (the header, every chunk read, every
-record between chunks, the summary and the footer). :func:`file_fingerprint` computes the
+Input hash: when no chunk is skipped, the sha256 of the whole file and the data-section
+CRC are computed by background threads that overlap the scan (hashlib and zlib release
+the GIL) on files of BACKGROUND_HASH_MIN bytes or more. When chunks are skipped the file is
+not read whole, so there is no whole-file sha256 (``McapContent.sha256`` is empty) and no
+data-section CRC (the chunk CRCs of every chunk read are still checked); instead
+``McapContent.fingerprint`` is ``"sha256:<hex>"`` of the file size in decimal and a
+newline, then every byte the scan reads, in file order: the file minus the skipped chunks
+and the message indexes stepped over (so the header, every chunk read, every other record
+of the data section, the summary and the footer). :func:`file_fingerprint` computes the
 same value without decoding anything.
 
 Cost of the integrity checks (STYLE.md §9): the chunk CRC (zlib.crc32 of the
