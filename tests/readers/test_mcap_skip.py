@@ -220,6 +220,12 @@ def test_skipped_chunks_are_never_touched_but_damage_to_a_needed_one_is_reported
     assert salvage["chunks_not_read"] == len(only)
     assert salvage["data_crc"] == f"not verified ({len(only)} chunk(s) of unneeded topics not read)"
     assert salvage["chunks_skipped"] == 1
+    # the statistics minus what was read and counted: exactly the damaged chunk's messages
+    with blob_mcap.open("rb") as fh:
+        chunks = [r for r in StreamReader(fh, emit_chunks=True).records if isinstance(r, Chunk)]
+    at = [c.chunk_start_offset for c in index].index(needed.chunk_start_offset)
+    in_chunk = sum(isinstance(r, Message) for r in breakup_chunk(chunks[at]))
+    assert in_chunk > 0 and salvage["messages_lost"] == in_chunk == issue.count
     assert log.meta.extra["undecoded_topics"] == {BLOB_TOPIC: BLOCKS * PER_BLOCK}
 
 
