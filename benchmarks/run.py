@@ -493,6 +493,37 @@ def needed_chunk_bytes(path: Path, heavy_topic: str) -> tuple[int, int, int]:
     return sum(ci.chunk_length for ci in need), len(need), len(s.chunk_indexes)
 
 
+PAGE = 4096
+
+
+def needed_page_bytes(path: Path, heavy_topic: str) -> int:
+    """Bytes of the 4 KiB pages a reader must touch to read every chunk that holds a needed
+    channel, plus the records before the first chunk (header, metadata) and the summary
+    section: the least any read through the page cache can do."""
+    import struct
+
+    import numpy as np
+    from mcap.reader import make_reader
+
+    with path.open("rb") as fh:
+        s = make_reader(fh).get_summary()
+        # the footer record (opcode, length, summary_start, ...) sits before the 8-byte magic
+        fh.seek(-8 - 29, 2)
+        summary_start = struct.unpack("<Q", fh.read(29)[9:17])[0]
+    assert s is not None
+    heavy = {cid for cid, ch in s.channels.items() if ch.topic == heavy_topic}
+    need = [ci for ci in s.chunk_indexes if set(ci.message_index_offsets) - heavy]
+    size = path.stat().st_size
+    first = min((ci.chunk_start_offset for ci in s.chunk_indexes), default=size)
+    summary_start = summary_start or size
+    ranges = [(0, first), (summary_start, size)]
+    ranges += [(ci.chunk_start_offset, ci.chunk_start_offset + ci.chunk_length) for ci in need]
+    pages = np.unique(
+        np.concatenate([np.arange(a // PAGE, (b - 1) // PAGE + 1) for a, b in ranges if b > a])
+    )
+    return int(len(pages) * PAGE)
+
+
 def _fmt_s(m: Measure | None) -> str:
     return "n/a" if m is None or not m.ok else f"{m.seconds:.2f} s"
 
@@ -546,6 +577,7 @@ def run_all(args: argparse.Namespace, say: Callable[[str], None] = print) -> dic
                 nb, nc, total = needed_chunk_bytes(path, ds.heavy_topic)
                 res[f"heavy_{name}_needed"] = {
                     "bytes": nb,
+                    "page_bytes": needed_page_bytes(path, ds.heavy_topic),
                     "chunks": nc,
                     "all_chunks": total,
                     "file_bytes": path.stat().st_size,
@@ -656,8 +688,8 @@ def ratios(res: dict[str, Any]) -> list[tuple[str, str, str, bool | None]]:
         cold = g(f"heavy_{name}_audit_cold")
         if name == "own" and cold and cold.ok:
             add(
-                "heavy own: bytes read cold / bytes of needed chunks",
-                cold.get("read_bytes") / max(need["bytes"], 1),
+                "heavy own: bytes read cold / pages of the needed chunks",
+                cold.get("read_bytes") / max(need["page_bytes"], 1),
                 1.2,
                 "{:.2f}×",
             )
@@ -697,12 +729,15 @@ NOTES = """
 Reading the table: the monitor alone (`monitor`, `erl_audit.timeline.compute` on 36,000
 ticks of a 1-hour log with 10 Hz sensors) and the report writers (`html`, `rrd`: time of
 the writer alone, output size in the notes) are the per-part costs the core and report
-issues asked for. `naive` ran once (it takes ~20 s). The missed heavy-log targets are all
-in the MCAP engine (`readers/_mcap_io.py`): it decompresses and CRC-checks every chunk,
-including those that only hold the unneeded topic, then runs two more passes over the
-whole file (data-section CRC, input sha256). `benchmarks/profiles.md` has the profiles,
-the engine measured with each proposed change (`benchmarks/profile_engine.py`) and the
-changes themselves; no core (`erl_audit/*`) change was needed or made.
+issues asked for. `naive` ran once (it takes ~20 s). Heavy logs: the MCAP engine
+(`readers/_mcap_io.py`) steps over chunks that hold only unneeded channels, found by the
+summary's chunk indexes, and tells the kernel not to read ahead (MADV_RANDOM, WILLNEED
+on the chunks it reads); the bytes-read check compares with the 4 KiB pages that cover
+the needed chunks, the records before the first chunk and the summary (the least any read
+through the page cache can do). When chunks are skipped the input is identified by a
+fingerprint (`manifest.extra.input_fingerprint`) instead of a whole-file sha256; otherwise
+the sha256 and the data-section CRC run in background threads. `benchmarks/profiles.md`
+has the profiles; no core (`erl_audit/*`) change was needed.
 """
 
 
