@@ -198,3 +198,65 @@ def test_blackout_penalty_never_revokes_with_defaults() -> None:
     res = audit(log, CFG)
     assert res.approaches[0].revocation_ns is None
     assert res.approaches[0].blackout_s == pytest.approx(20.0, abs=0.11)
+
+
+def _control_log(fallback_from_s: float | None, priority_from_s: float | None) -> DriveLog:
+    u0 = 8.0
+    tc = times(20.0, 10.0)
+    mode = np.where(
+        (secs(tc) >= fallback_from_s) if fallback_from_s is not None else np.zeros(len(tc), bool),
+        "fallback",
+        "eco",
+    )
+    extra: dict[str, object] = {"control": {"t_ns": tc, "mode": mode}}
+    if priority_from_s is not None:
+        extra["priority"] = {"t_ns": tc, "active": secs(tc) >= priority_from_s}
+    return make_log(
+        duration_s=20.0,
+        speed=u0,
+        belief=lambda x: u0 * x,
+        lidar=lambda x: u0 * x,
+        extra=extra,  # type: ignore[arg-type]
+        bar_s_m=400.0,
+    )
+
+
+def test_late_revocation_has_its_time_to_alert() -> None:
+    res = audit(_control_log(fallback_from_s=7.0, priority_from_s=3.0), CFG)
+    ap = res.approaches[0]
+    assert ap.outcome == "late" and ap.revocation_ns is not None
+    t_rev = (ap.revocation_ns - res.start_ns) / NS
+    assert ap.time_to_alert_s == pytest.approx(7.0 - t_rev)
+    f = next(f for f in res.findings if f.kind == "late_revocation")
+    assert f.severity == "major"  # nothing was broken: no red, no lead
+    assert f.evidence["time_to_alert_s"] == pytest.approx(7.0 - t_rev)
+    assert (f.t_end_ns - res.start_ns) / NS == pytest.approx(7.0)
+    assert res.verdict == "REVIEW"
+
+
+def test_revocation_within_tolerance_is_confirmed() -> None:
+    log = _control_log(fallback_from_s=None, priority_from_s=3.0)
+    ap = audit(log, CFG).approaches[0]
+    assert ap.revocation_ns is not None
+    t_rev = (ap.revocation_ns - log.start_ns) / NS
+    res = audit(_control_log(fallback_from_s=t_rev + 0.4, priority_from_s=3.0), CFG)
+    assert res.approaches[0].outcome == "confirmed"
+    assert [f.kind for f in res.findings].count("confirmed_revocation") == 1
+
+
+def test_spurious_revocation_when_trust_stays_high() -> None:
+    res = audit(_control_log(fallback_from_s=5.0, priority_from_s=None), CFG)
+    ap = res.approaches[0]
+    assert ap.revocation_ns is None and ap.outcome == "none"
+    f = next(f for f in res.findings if f.kind == "spurious_revocation")
+    assert f.severity == "minor"
+    assert (f.t_start_ns - res.start_ns) / NS == pytest.approx(5.0)
+    assert f.evidence["duration_s"] == pytest.approx(15.0, abs=0.11)
+    assert res.verdict == "PASS"
+
+
+def test_missed_revocation_without_broken_constraint_is_major() -> None:
+    res = audit(_control_log(fallback_from_s=None, priority_from_s=3.0), CFG)
+    f = next(f for f in res.findings if f.kind == "missed_revocation")
+    assert f.severity == "major"  # before the bar, but no red run, no lead
+    assert f.attribution is not None and f.attribution.source == "priority"
