@@ -119,6 +119,35 @@ def attribute(
     return Attribution(component, source, shares, values)
 
 
+def _with_signal_times(
+    att: Attribution, log: DriveLog, c: Computed, ap: ApproachResult, i: int
+) -> Attribution:
+    """For a semantic attribution, the green windows behind it (seconds from the log start,
+    NaN where open or unknown): the premise (g0_*) and what the latest SPaT announced (g_*),
+    and the age of that SPaT message."""
+    spat = log.get("spat")
+    if att.component != "semantic" or spat is None:
+        return att
+    group = c.groups[ap.index]
+    rows = spat if group is None else spat.take(spat["signal_group"] == group)
+    t_k = int(c.timeline.t_ns[i])
+    j = int(np.searchsorted(rows.t_ns, t_k, side="right")) - 1
+    start = log.start_ns
+
+    def sec(v: float | int | None) -> float:
+        return float("nan") if v is None or not np.isfinite(v) else (float(v) - start) / NS
+
+    p0, p1 = c.premises[ap.index]
+    extra = {"g0_start_s": sec(p0), "g0_end_s": sec(p1)}
+    if j >= 0:
+        extra["spat_age_s"] = (t_k - int(rows.t_ns[j])) / NS
+        if group is not None:
+            g_s, g_e, _ = m.green_windows(rows)
+            extra["g_start_s"] = sec(g_s[j])
+            extra["g_end_s"] = sec(g_e[j])
+    return Attribution(att.component, att.source, att.shares, {**att.values, **extra})
+
+
 def explain(att: Attribution) -> str:
     v = att.values
     src = _SOURCE_WORDS[att.source]
@@ -191,7 +220,7 @@ def _revocation_findings(
     if ap.revocation_ns is None:
         return out
     i = int(np.searchsorted(tl.t_ns, ap.revocation_ns))
-    att = attribute(dict(tl.items()), i, config)
+    att = _with_signal_times(attribute(dict(tl.items()), i, config), log, c, ap, i)
     why = explain(att)
     tau = att.values["tau"]
     # the Table I trigger is set only while ŝ is before the bar; with no bar, there is none
