@@ -120,6 +120,10 @@ def test_s3_is_attributed_to_the_semantic_residual() -> None:
     f = next(f for f in res.findings if f.kind == "missed_revocation")
     assert f.attribution is not None
     assert (f.attribution.component, f.attribution.source) == ("semantic", "timing_mismatch")
+    # the plan's green 15–45 s; the SPaT announces the green from 25 s (end not yet known)
+    v = f.attribution.values
+    assert (v["g0_start_s"], v["g0_end_s"], v["g_start_s"]) == (15.0, 45.0, 25.0)
+    assert v["s_timing"] == 1.0
 
 
 def test_s8_is_attributed_to_gnss() -> None:
