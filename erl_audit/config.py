@@ -32,8 +32,8 @@ class AuditConfig:
     #: per-sensor availability window; 0 = auto: max(0.5 s, 1.5 x median sample period)
     max_age_gnss_s: float = 0.0
     max_age_lidar_s: float = 0.0
-    #: lead/perception availability window, seconds
-    max_age_lead_s: float = 0.5
+    #: lead availability window; 0 = auto, as for the position sensors
+    max_age_lead_s: float = 0.0
     # --- semantic indicator (DESIGN §4) ---
     t_s_s: float = 5.0
     stale_after_s: float = 2.0
@@ -141,7 +141,7 @@ _RANGES: tuple[tuple[str, float, float, bool, bool], ...] = (
     ("alpha", 0.0, 1.0, True, False),
     ("max_age_gnss_s", 0.0, math.inf, False, True),
     ("max_age_lidar_s", 0.0, math.inf, False, True),
-    ("max_age_lead_s", 0.0, math.inf, True, True),
+    ("max_age_lead_s", 0.0, math.inf, False, True),
     ("t_s_s", 0.0, math.inf, True, True),
     ("stale_after_s", 0.0, math.inf, False, True),
     ("stale_span_s", 0.0, math.inf, True, True),

@@ -14,6 +14,7 @@ from erl_audit.model import DriveLog
 from erl_audit.result import (
     AUTH_ECO,
     AUTH_FALLBACK,
+    AUTH_MANUAL,
     AUTH_UNKNOWN,
     CONSTRAINT_LEAD,
     CONSTRAINT_NONE,
@@ -32,6 +33,8 @@ I64 = npt.NDArray[np.int64]
 
 #: how far back the attribution looks for what changed before an onset
 ATTRIBUTION_WINDOW_S = 3.0
+#: a position error must exceed the trust bound by this much to count (no float noise)
+BOUND_TOLERANCE_M = 0.01
 
 _COMPONENT_WORDS = {
     "positional": "the positional residual",
@@ -201,13 +204,19 @@ def _outcome_words(ap: ApproachResult) -> str:
     return "; ".join(parts)
 
 
-def _broke(ap: ApproachResult, config: AuditConfig) -> list[str]:
+def _broke(log: DriveLog, ap: ApproachResult, config: AuditConfig, t_from: int) -> list[str]:
+    """The constraints the recorded drive broke at or after ``t_from`` (the revocation)."""
     rec = ap.recorded
     out = []
-    if rec.ran_red:
+    if rec.red_crossing_ns is not None and rec.red_crossing_ns >= t_from:
         out.append("crossed the stop bar on red")
-    if rec.min_gap_m is not None and rec.min_gap_m < config.g_min_m:
-        out.append(f"closed to {rec.min_gap_m:.1f} m behind the lead (g_min {config.g_min_m:g} m)")
+    lead = log.get("lead")
+    if lead is not None:
+        w = (lead.t_ns >= t_from) & (lead.t_ns <= ap.t_end_ns)
+        if w.any():
+            gap = float(np.min(lead.f("gap_m")[w]))
+            if gap < config.g_min_m:
+                out.append(f"closed to {gap:.1f} m behind the lead (g_min {config.g_min_m:g} m)")
     return out
 
 
@@ -226,12 +235,18 @@ def _revocation_findings(
     # the Table I trigger is set only while ŝ is before the bar; with no bar, there is none
     before_bar: bool | None = ap.trigger_ns is not None if ap.stop_bar is not None else None
     active = int(tl["constraint"][i]) != CONSTRAINT_NONE
-    broke = _broke(ap, config)
+    broke = _broke(log, ap, config, ap.revocation_ns)
     cf_words = _outcome_words(ap)
-    where = " before the stop bar" if before_bar else " after the stop bar" if ap.stop_bar else ""
+    togo = float(tl.f("dist_to_go_m")[i])
+    if ap.stop_bar is None or not np.isfinite(togo):
+        where = ""
+    elif togo > 0:
+        where = f", {togo:.0f} m before the stop bar"
+    else:
+        where = f", {-togo:.0f} m past the stop bar"
     head = (
-        f"Trust fell to {tau:.3f} (< τ_safe {config.tau_safe:g}) at {_s(ap.revocation_ns, start)}"
-        f"{where}, driven by {why}"
+        f"Trust fell to {tau:.3f} (< τ_safe {config.tau_safe:g}) at t = "
+        f"{_s(ap.revocation_ns, start)}{where}, driven by {why}"
     )
     evidence: dict[str, float | int | str | bool | None] = {
         "t_trig_s": (ap.revocation_ns - start) / NS,
@@ -255,6 +270,11 @@ def _revocation_findings(
     end = ap.t_end_ns
     if ap.outcome == "confirmed":
         assert ap.recorded_revocation_ns is not None
+        j = int(np.searchsorted(tl.t_ns, ap.recorded_revocation_ns))
+        manual = int(tl["authority_recorded"][min(j, len(tl) - 1)]) == AUTH_MANUAL
+        how = (
+            "the driver took over (manual mode)" if manual else "the vehicle revoked eco authority"
+        )
         out.append(
             Finding(
                 "confirmed_revocation",
@@ -262,8 +282,7 @@ def _revocation_findings(
                 ap.revocation_ns,
                 end,
                 ap.index,
-                f"{head}; the vehicle revoked eco authority at "
-                f"{_s(ap.recorded_revocation_ns, start)}, as the gate requires.",
+                f"{head}; {how} at {_s(ap.recorded_revocation_ns, start)}, as the gate requires.",
                 evidence,
                 att,
             )
@@ -295,11 +314,14 @@ def _revocation_findings(
             sev = "major"
         else:
             sev = "minor"
-        did = (
-            "but the vehicle kept eco-driving"
-            if kind == "missed_revocation"
-            else "the log has no control channel to show what the vehicle did"
-        )
+        if kind == "missed_revocation":
+            did = ", but the vehicle kept eco-driving" + (
+                f" and {' and '.join(broke)}" if broke else ""
+            )
+        else:
+            did = " (the log has no control channel to show what the vehicle did)" + (
+                f"; the recorded trajectory then {' and '.join(broke)}" if broke else ""
+            )
         out.append(
             Finding(
                 kind,
@@ -307,8 +329,7 @@ def _revocation_findings(
                 ap.revocation_ns,
                 end,
                 ap.index,
-                f"{head}; eco authority should have been revoked, {did}"
-                + (f" and {' and '.join(broke)}" if broke else "")
+                f"{head}; eco authority should have been revoked{did}"
                 + (f"; {cf_words}" if cf_words else "")
                 + ".",
                 evidence,
@@ -444,14 +465,14 @@ def _bound_findings(
     t = tl.t_ns[a:b]
     dt_ns = round(config.dt_s * NS)
     out = []
-    hmi = (pl < al) & (pe > al)
+    hmi = (pl < al) & (pe > al) & (pe > pl + BOUND_TOLERANCE_M)
     # hazardously misleading matters where authority mattered: before the bar or under
     # an active constraint; after the bar with nothing ahead it is reported as minor
     togo = tl.f("dist_to_go_m")[a:b]
     mattered = (tl["constraint"][a:b] != CONSTRAINT_NONE) | (togo > 0)
     hmi_sev = "major" if bool(np.any(hmi & mattered)) else "minor"
     classes = (
-        ("misleading", (pl < pe) & (pe <= al) & (pl < al), "minor"),
+        ("misleading", (pl + BOUND_TOLERANCE_M < pe) & (pe <= al) & (pl < al), "minor"),
         ("hazardously_misleading", hmi, hmi_sev),
     )
     for name, flag, sev in classes:
@@ -462,7 +483,7 @@ def _bound_findings(
         words = (
             "the position error exceeded the trust-implied bound σ_r·ln(1/τ)"
             if name == "misleading"
-            else f"the position error exceeded the alert limit {al:.1f} m while trust still granted authority"
+            else f"the position error exceeded the alert limit {al:.1f} m while trust was above τ_safe"
         )
         out.append(
             Finding(

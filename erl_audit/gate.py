@@ -67,7 +67,8 @@ def run_length(flag: BoolA, segment: I64) -> I64:
 
 def hysteresis(tau: F64, segment: I64, config: AuditConfig) -> BoolA:
     below = tau < config.tau_safe
-    need = max(1, round(config.t_restore_s / config.dt_s))
+    # τ ≥ τ_restore held for T_restore: a run of ticks spanning T_restore, i.e. T/dt + 1 ticks
+    need = round(config.t_restore_s / config.dt_s) + 1
     ready = run_length(tau >= config.tau_restore, segment) >= need
     # a restore-ready tick has τ ≥ τ_restore > τ_safe, so it is never also a revoking tick
     return last_index_where(below, segment) <= last_index_where(ready, segment)

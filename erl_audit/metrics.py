@@ -13,7 +13,7 @@ from erl_audit import monitor as m
 from erl_audit.config import AuditConfig
 from erl_audit.energy import battery_energy_j, fallback_stop, traction_energy_j
 from erl_audit.model import DriveLog, StopBar
-from erl_audit.result import AUTH_FALLBACK, AUTH_UNKNOWN, ApproachResult, DriveMetrics
+from erl_audit.result import AUTH_FALLBACK, AUTH_MANUAL, AUTH_UNKNOWN, ApproachResult, DriveMetrics
 from erl_audit.timeline import Computed
 
 F64 = npt.NDArray[np.float64]
@@ -33,23 +33,28 @@ class Motion:
     a_mps2: F64
 
 
-def motion(log: DriveLog, c: Computed) -> Motion:
-    truth = log.get("truth")
+def _covers(t: I64, t0: int, t1: int) -> bool:
+    """Whether samples span [t0, t1] (to within a second at either end)."""
+    return len(t) >= 2 and int(t[0]) <= t0 + NS and int(t[-1]) >= t1 - NS
+
+
+def motion(log: DriveLog, c: Computed, t0: int, t1: int) -> Motion:
+    """Positions from the first source that covers [t0, t1]: truth, then the best external
+    sensor (LiDAR, GNSS), else the belief — never a stream held past its end."""
     t_pos: I64
-    if truth is not None and "s_m" in truth:
-        t_pos, s, src = truth.t_ns, truth.f("s_m"), "truth"
+    for name in ("truth", "lidar", "gnss"):
+        tab = log.get(name)
+        if tab is None or "s_m" not in tab:
+            continue
+        ok = m.valid_mask(tab)
+        if _covers(tab.t_ns[ok], t0, t1):
+            t_pos, s, src = tab.t_ns[ok], tab.f("s_m")[ok], name
+            break
     else:
-        for name in ("lidar", "gnss"):
-            tab = log.get(name)
-            if tab is not None and "s_m" in tab and m.valid_mask(tab).sum() >= 2:
-                ok = m.valid_mask(tab)
-                t_pos, s, src = tab.t_ns[ok], tab.f("s_m")[ok], name
-                break
-        else:
-            b = c.belief
-            t_pos = b.t_ns
-            s = b.pos if b.dims == 1 else np.full(len(b.t_ns), np.nan)
-            src = "belief"
+        b = c.belief
+        t_pos = b.t_ns
+        s = b.pos if b.dims == 1 else np.full(len(b.t_ns), np.nan)
+        src = "belief"
     odo = log.get("odometry")
     if odo is not None:
         t, u = odo.t_ns, odo.f("speed_mps")
@@ -131,7 +136,7 @@ def drive_metrics(
     e_tr = traction_energy_j(ts, u, a, config)
     e_bat = battery_energy_j(ts, u, a, config)
     rest_i = np.nonzero(u <= config.rest_speed_mps)[0]
-    # where it came to rest: the first halt after it last moved off, else the end
+    # where it came to rest: the first halt after it first moved, else where it was at the end
     moving = np.nonzero(u > config.rest_speed_mps)[0]
     halted = rest_i[rest_i > moving[0]] if len(moving) else rest_i
     stopped = bool(len(halted))
@@ -140,11 +145,12 @@ def drive_metrics(
     if rest_s is not None and not np.isfinite(rest_s):
         rest_s = None
     clearance = None if bar is None or rest_s is None else bar.s_m - rest_s
-    ran_red = False
+    red_x: int | None = None
     if bar is not None and np.isfinite(mo.s_m).all():
         pw = _window(mo.t_pos_ns, t0, t1)
         x = _crossing_ns(mo.t_pos_ns[pw], mo.s_m[pw], bar) if pw.any() else None
-        ran_red = x is not None and _phase_at(log, group, x, config) == "red"
+        if x is not None and _phase_at(log, group, x, config) == "red":
+            red_x = x
     return DriveMetrics(
         clearance_m=clearance,
         rest_s_m=rest_s,
@@ -152,8 +158,9 @@ def drive_metrics(
         stopped=stopped,
         energy_traction_kj=e_tr / 1e3,
         energy_battery_kj=e_bat / 1e3,
-        ran_red=ran_red,
+        ran_red=red_x is not None,
         min_gap_m=_min_gap(log, t0, t1),
+        red_crossing_ns=red_x,
     )
 
 
@@ -168,9 +175,8 @@ def counterfactual_metrics(
     config: AuditConfig,
 ) -> DriveMetrics:
     """The recorded motion until t_trig + t_r, then a_fallback to rest."""
-    t_b = t_trig + round(config.t_r_s * NS)
-    if t_b >= t1 or t_b > int(mo.t_ns[-1]):
-        return drive_metrics(log, mo, bar, group, t0, t1, config)
+    # brake t_r after the trigger; if the data end first, from the last recorded state
+    t_b = min(t_trig + round(config.t_r_s * NS), int(mo.t_ns[-1]), int(mo.t_pos_ns[-1]))
     w = _window(mo.t_ns, t0, t_b)
     t, u, a = mo.t_ns[w], mo.u_mps[w], mo.a_mps2[w]
     u_b = float(_interp(np.array([t_b]), mo.t_ns, mo.u_mps)[0])
@@ -185,14 +191,14 @@ def counterfactual_metrics(
     e_bat = battery_energy_j(t_all, u_all, a_all, config)
     rest_ns = t_b + round(stop.duration_s * NS)
     clearance = None if bar is None else bar.s_m - stop.rest_s_m
-    ran_red = False
+    red_x: int | None = None
     if bar is not None and bar.s_m > s_b and stop.rest_s_m > bar.s_m:
         x_cf = int(t_b + round(float(np.interp(bar.s_m, stop.s_m, stop.t_s)) * NS))
-        ran_red = _phase_at(log, group, x_cf, config) == "red"
+        red_x = x_cf if _phase_at(log, group, x_cf, config) == "red" else None
     elif bar is not None and s_b >= bar.s_m:
         pw = _window(mo.t_pos_ns, t0, t_b)
         x = _crossing_ns(mo.t_pos_ns[pw], mo.s_m[pw], bar) if pw.any() else None
-        ran_red = x is not None and _phase_at(log, group, x, config) == "red"
+        red_x = x if x is not None and _phase_at(log, group, x, config) == "red" else None
     # counterfactual lead gap: the ego is behind its recorded position after t_b
     t_grid = np.concatenate([[t_b], t_b + np.round(stop.t_s * NS).astype(np.int64)[1:]])
     s_cf = np.concatenate([[s_b], stop.s_m[1:]])
@@ -218,8 +224,9 @@ def counterfactual_metrics(
         stopped=True,
         energy_traction_kj=e_tr / 1e3,
         energy_battery_kj=e_bat / 1e3,
-        ran_red=ran_red,
+        ran_red=red_x is not None,
         min_gap_m=min_gap,
+        red_crossing_ns=red_x,
     )
 
 
@@ -228,10 +235,31 @@ def _first(flag: npt.NDArray[np.bool_], t: I64) -> int | None:
     return int(t[hit[0]]) if len(hit) else None
 
 
+def _recorded_revocation(
+    rec: npt.NDArray[np.generic], t: I64, not_before: int | None
+) -> int | None:
+    """When the recorded control gave up eco authority (fallback or a manual takeover): the
+    start of the first non-eco run that is still on at or after ``not_before`` (so an earlier,
+    unrelated fallback that ended does not count), or the first non-eco run at all."""
+    non_eco = (rec == AUTH_FALLBACK) | (rec == AUTH_MANUAL)
+    if not non_eco.any():
+        return None
+    idx = np.arange(len(rec))
+    starts = non_eco & ~np.concatenate([[False], non_eco[:-1]])
+    run_start = np.maximum.accumulate(np.where(starts, idx, -1))
+    if not_before is None:
+        j = int(np.argmax(non_eco))
+    else:
+        hit = np.nonzero(non_eco & (t >= not_before))[0]
+        if not len(hit):
+            return None
+        j = int(hit[0])
+    return int(t[run_start[j]])
+
+
 def approach_results(log: DriveLog, c: Computed, config: AuditConfig) -> tuple[ApproachResult, ...]:
     tl = c.timeline
     ticks = tl.t_ns
-    mo = motion(log, c)
     out: list[ApproachResult] = []
     n_app = len(c.bounds)
     dt = config.dt_s
@@ -250,17 +278,19 @@ def approach_results(log: DriveLog, c: Computed, config: AuditConfig) -> tuple[A
             trigger_ns = _first(revoke & before, t_app)
         else:
             trigger_ns = revocation_ns
+        mo = motion(log, c, t_start, t_end)
+        tol = round(config.revocation_tolerance_s * NS)
         rec = tl["authority_recorded"][a:b]
         has_control = bool((rec != AUTH_UNKNOWN).any())
-        rprev = np.concatenate([[1], rec[:-1]])
-        recorded_rev = _first((rec == AUTH_FALLBACK) & (rprev != AUTH_FALLBACK), t_app)
+        recorded_rev = _recorded_revocation(
+            rec, t_app, None if revocation_ns is None else revocation_ns - tol
+        )
         recorded = drive_metrics(log, mo, bar, group, t_start, t_end, config)
         cf = (
             counterfactual_metrics(log, mo, bar, group, t_start, t_end, revocation_ns, config)
             if revocation_ns is not None
             else None
         )
-        tol = round(config.revocation_tolerance_s * NS)
         if revocation_ns is None:
             outcome = "none"
         elif not has_control:

@@ -341,6 +341,8 @@ def _coerce(spec: ChannelSpec, col: ColumnSpec, values: np.ndarray) -> np.ndarra
             if values.dtype.kind in "USO":
                 low = np.char.lower(values.astype(str))
                 return np.isin(low, ("1", "true", "yes", "t", "y"))
+            if values.dtype.kind == "f":  # NaN is "not known to be valid"
+                return np.asarray(np.nan_to_num(values, nan=0.0) != 0)
             return values.astype(bool)
         return np.char.lower(np.char.strip(values.astype(str)))
     except (ValueError, TypeError) as err:

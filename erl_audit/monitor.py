@@ -432,18 +432,26 @@ def spat_state(
     none_phase = np.full(n, "unknown", dtype="<U7")
     if spat is None:
         return SpatState(none_phase, np.zeros(n), np.zeros(n), np.zeros(n, bool), None, None)
+    if group is None:
+        # several signal groups and none named for this approach: the stream's timing cannot
+        # be attributed, so only its staleness counts and the stop bar is never "green"
+        return SpatState(
+            none_phase,
+            np.zeros(n),
+            staleness(spat.t_ns, ticks, config),
+            np.zeros(n, bool),
+            None,
+            None,
+        )
     rows = _group_rows(spat, group)
     if not len(rows):
-        age = (ticks - log_start_ns) / NS
-        stale = np.clip((age - config.stale_after_s) / config.stale_span_s, 0, 1)
-        return SpatState(none_phase, np.zeros(n), stale, np.zeros(n, bool), None, None)
+        return SpatState(none_phase, np.zeros(n), np.zeros(n), np.zeros(n, bool), None, None)
     t = rows.t_ns
     idx = latest_index(t, ticks)
     have = idx >= 0
     safe = np.clip(idx, 0, None)
-    last_t = np.where(have, t[safe], log_start_ns)
-    age = (ticks - last_t) / NS
-    stale = np.clip((age - config.stale_after_s) / config.stale_span_s, 0.0, 1.0)
+    stale = staleness(t, ticks, config)
+    fresh = have & (ticks - t[safe] <= round(config.stale_after_s * NS))
     phase = np.where(have, rows["phase"][safe], "unknown").astype("<U7")
     timing = np.zeros(n)
     p_start: int | None = None
@@ -490,19 +498,41 @@ def spat_state(
 
         likely, lo, hi = col("likely_end_ns"), col("min_end_ns"), col("max_end_ns")
         big = float(np.iinfo(np.int64).max)
-        g_end = np.where(_known(likely), likely, np.where(_known(lo), lo, big)).astype(np.float64)
+        # conservative ends: a green ends no later than its max_end; a red may last to its max_end
+        g_end = np.where(
+            _known(likely), likely, np.where(_known(lo), lo, np.where(_known(hi), hi, big))
+        ).astype(np.float64)
         r_end = np.where(_known(likely), likely, np.where(_known(hi), hi, big)).astype(np.float64)
         ph = rows["phase"][safe]
-        green_at_eta = have & (
+        # a stale SPaT says nothing about the phase at the ETA
+        green_at_eta = fresh & (
             ((ph == "green") & (eta < g_end[safe])) | ((ph == "red") & (eta >= r_end[safe]))
         )
     return SpatState(phase, timing, stale, green_at_eta, p_start, p_end)
 
 
-def contradiction(perception: Table | None, spat_phase: npt.NDArray[np.str_], ticks: I64) -> F64:
-    """1 while a perceived signal phase contradicts SPaT (green vs red/yellow)."""
+def staleness(t_msgs: I64, ticks: I64, config: AuditConfig) -> F64:
+    """clip((age − 2 s)/8 s, 0, 1) of the latest message; 0 before the first one (a vehicle
+    entering V2I range has no SPaT yet, which is not stale SPaT)."""
+    idx = latest_index(t_msgs, ticks)
+    age = np.where(idx >= 0, (ticks - t_msgs[np.clip(idx, 0, None)]) / NS, 0.0)
+    return np.clip((age - config.stale_after_s) / config.stale_span_s, 0.0, 1.0)
+
+
+def contradiction(
+    perception: Table | None,
+    spat_phase: npt.NDArray[np.str_],
+    ticks: I64,
+    group: int | None = None,
+) -> F64:
+    """1 while a perceived signal phase (of the approach's group, when perception names
+    groups) contradicts SPaT (green vs red/yellow)."""
     if perception is None:
         return np.zeros(len(ticks))
+    if group is not None and "signal_group" in perception:
+        perception = perception.take(perception["signal_group"] == group)
+        if not len(perception):
+            return np.zeros(len(ticks))
     t = perception.t_ns
     idx = latest_index(t, ticks)
     safe = np.clip(idx, 0, None)
@@ -533,7 +563,8 @@ def lead_state(lead: Table | None, ticks: I64, config: AuditConfig) -> LeadState
     t = lead.t_ns
     idx = latest_index(t, ticks)
     safe = np.clip(idx, 0, None)
-    avail = (idx >= 0) & (ticks - t[safe] < round(config.max_age_lead_s * NS))
+    max_age = round(config.max_age_lead_s * NS) if config.max_age_lead_s > 0 else auto_max_age_ns(t)
+    avail = (idx >= 0) & (ticks - t[safe] < max_age)
     acc = lead.get("lead_accel_mps2")
     if acc is None or not np.isfinite(np.asarray(acc, dtype=np.float64)).any():
         ts = rel_s(t, int(t[0]))

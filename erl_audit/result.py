@@ -116,6 +116,8 @@ class DriveMetrics:
     energy_battery_kj: float
     ran_red: bool
     min_gap_m: float | None
+    #: when the drive crossed the stop bar on red (None: it did not)
+    red_crossing_ns: int | None = None
 
 
 @dataclass(frozen=True)

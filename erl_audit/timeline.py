@@ -95,7 +95,7 @@ def compute(log: DriveLog, config: AuditConfig) -> Computed:
     groups: list[int | None] = []
     premises: list[tuple[int | None, int | None]] = []
     for k, (a, b) in enumerate(bounds):
-        bar = bars_all[k] if k < len(bars_all) else None
+        bar = bars_all[int(seg[a])] if bars_all else None  # the approach's own bar
         group = m.choose_group(spat, bar, config)
         st = m.spat_state(
             spat,
@@ -105,7 +105,7 @@ def compute(log: DriveLog, config: AuditConfig) -> Computed:
             u[a:b],
             bar,
             log.meta.plan if k == 0 else None,
-            int(ticks[a]),
+            log.start_ns if k == 0 else int(ticks[a]),
             log.start_ns,
             config,
         )
@@ -116,7 +116,9 @@ def compute(log: DriveLog, config: AuditConfig) -> Computed:
         bars.append(bar)
         groups.append(group)
         premises.append((st.premise_start_ns, st.premise_end_ns))
-    contra = m.contradiction(log.get("perception"), phase, ticks)
+    contra = np.zeros(n)
+    for k, (a, b) in enumerate(bounds):
+        contra[a:b] = m.contradiction(log.get("perception"), phase[a:b], ticks[a:b], groups[k])
     s_sem = np.maximum(np.maximum(timing, stale), contra)
 
     # --- interaction indicator
@@ -180,7 +182,10 @@ def compute(log: DriveLog, config: AuditConfig) -> Computed:
         tr = m.Belief(truth.t_ns, m.position_of(truth), "truth")
         p_true = tr.at(ticks)
         err = np.abs(p_true - pos_hat) if one_d else np.hypot(*(p_true - pos_hat).T)
-        s_true = p_true if one_d else np.full(n, np.nan)
+        # truth is interpolated between its samples, never held past its ends
+        inside = (ticks >= int(truth.t_ns[0])) & (ticks <= int(truth.t_ns[-1]))
+        err = np.where(inside, err, np.nan)
+        s_true = np.where(inside, p_true, np.nan) if one_d else np.full(n, np.nan)
     else:
         err = np.full(n, np.nan)
         s_true = np.full(n, np.nan)

@@ -30,20 +30,10 @@ def test_hysteresis_restores_after_t_restore() -> None:
     cfg = AuditConfig(gate_policy="hysteresis", tau_restore=0.6, t_restore_s=0.3)
     tau = np.array([0.9, 0.4, 0.5, 0.7, 0.7, 0.7, 0.7, 0.5, 0.4, 0.7])
     seg = np.zeros(len(tau), dtype=np.int64)
-    # revoked at 1; τ ≥ 0.6 from 3; three ticks (0.3 s) later, at 5, eco again; 0.5 keeps eco
-    # (above τ_safe), 0.4 revokes, one tick of 0.7 is not enough
-    assert hysteresis(tau, seg, cfg).tolist() == [
-        True,
-        False,
-        False,
-        False,
-        False,
-        True,
-        True,
-        True,
-        False,
-        False,
-    ]
+    # revoked at 1; τ ≥ 0.6 from 3 (t = 0.3 s); held for 0.3 s at 6 (t = 0.6 s): eco again;
+    # 0.5 keeps eco (above τ_safe), 0.4 revokes, one tick of 0.7 is not enough
+    expect = [True, False, False, False, False, False, True, True, False, False]
+    assert hysteresis(tau, seg, cfg).tolist() == expect
     assert run_length(
         np.array([True, True, False, True]), np.zeros(4, dtype=np.int64)
     ).tolist() == [1, 2, 0, 1]
