@@ -66,6 +66,23 @@ def _add_monitor(p: argparse.ArgumentParser) -> None:
     g.add_argument("--config", type=Path, help="TOML configuration (see `erl-audit config`)")
 
 
+def _add_execution(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
+    g = p.add_argument_group("execution")
+    g.add_argument(
+        "--jobs", type=int, default=0, help="parallel workers (default: number of cores)"
+    )
+    g.add_argument(
+        "--engine",
+        choices=("local", "dask"),
+        default="local",
+        help="local processes or a Dask cluster",
+    )
+    g.add_argument(
+        "--scheduler", metavar="ADDR", help="Dask scheduler address (default: a local cluster)"
+    )
+    return g
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="erl-audit",
@@ -116,19 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
         default="critical",
         help="exit 1 when a finding reaches this severity (default: critical)",
     )
-    gr = pa.add_argument_group("execution")
-    gr.add_argument(
-        "--jobs", type=int, default=0, help="parallel workers (default: number of cores)"
-    )
-    gr.add_argument(
-        "--engine",
-        choices=("local", "dask"),
-        default="local",
-        help="local processes or a Dask cluster",
-    )
-    gr.add_argument(
-        "--scheduler", metavar="ADDR", help="Dask scheduler address (default: a local cluster)"
-    )
+    gr = _add_execution(pa)
     gr.add_argument(
         "--force", action="store_true", help="re-audit logs whose input and config are unchanged"
     )
@@ -202,18 +207,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_input(pw)
     _add_monitor(pw)
     pw.add_argument("-o", "--out", type=Path, default=Path("sweep_out"))
-    pw.add_argument(
-        "--jobs", type=int, default=0, help="parallel workers (default: number of cores)"
-    )
-    pw.add_argument(
-        "--engine",
-        choices=("local", "dask"),
-        default="local",
-        help="local processes or a Dask cluster",
-    )
-    pw.add_argument(
-        "--scheduler", metavar="ADDR", help="Dask scheduler address (default: a local cluster)"
-    )
+    _add_execution(pw)
     return parser
 
 

@@ -56,6 +56,19 @@ def make_log(
     return DriveLog(ch, LogMeta("test", route=route, plan=plan))
 
 
+def lead_table(
+    t: npt.NDArray[np.int64], gap_m: float, speed_mps: float, accel_mps2: float
+) -> dict[str, Any]:
+    """A lead channel with constant gap, speed and acceleration at the times t."""
+    n = len(t)
+    return {
+        "t_ns": t,
+        "gap_m": np.full(n, gap_m),
+        "lead_speed_mps": np.full(n, speed_mps),
+        "lead_accel_mps2": np.full(n, accel_mps2),
+    }
+
+
 def const(v: float) -> Callable[[npt.NDArray[np.float64]], npt.NDArray[np.float64]]:
     return lambda x: np.full(len(x), v)
 

@@ -11,7 +11,7 @@ from erl_audit.audit import audit
 from erl_audit.config import AuditConfig
 from erl_audit.model import NO_TIME, DriveLog, LogMeta, Route, StopBar
 from erl_audit.timeline import compute
-from tests.erl_audit.conftest import NS, T0, const, make_log, secs, times
+from tests.erl_audit.conftest import NS, T0, const, lead_table, make_log, secs, times
 
 CFG = AuditConfig()
 
@@ -72,12 +72,7 @@ def test_a_manual_takeover_at_the_trigger_confirms_it() -> None:
 def test_a_breach_before_the_trigger_does_not_make_a_missed_revocation_critical() -> None:
     tc = times(20, 10)
     x = secs(tc)
-    lead = {
-        "t_ns": tc[x < 2.0],
-        "gap_m": np.full(int((x < 2.0).sum()), 4.0),  # below g_min, but only before 2 s
-        "lead_speed_mps": np.full(int((x < 2.0).sum()), 8.0),
-        "lead_accel_mps2": np.zeros(int((x < 2.0).sum())),
-    }
+    lead = lead_table(tc[x < 2.0], 4.0, 8.0, 0.0)  # below g_min, but only before 2 s
     res = audit(_ctrl(np.full(len(tc), "eco"), tc, lead=lead), CFG)
     f = next(f for f in res.findings if f.kind == "missed_revocation")
     assert f.severity == "major"
@@ -201,12 +196,7 @@ def test_unresolved_signal_group_counts_the_stop_bar_and_no_red() -> None:
 def test_lead_availability_follows_its_rate() -> None:
     # a 1 Hz V2V lead stays available between its messages (1.5 × its period)
     tl_ = times(10, 1)
-    lead = {
-        "t_ns": tl_,
-        "gap_m": np.full(len(tl_), 40.0),
-        "lead_speed_mps": np.full(len(tl_), 10.0),
-        "lead_accel_mps2": np.full(len(tl_), -2.0),
-    }
+    lead = lead_table(tl_, 40.0, 10.0, -2.0)
     log = make_log(speed=10.0, belief=const(0.0), lidar=const(0.0), extra={"lead": lead})
     tl = compute(log, CFG).timeline
     assert np.allclose(tl.f("rho_lead"), (100 / 120) / 2.5)

@@ -12,7 +12,7 @@ import pytest
 from erl_audit.config import AuditConfig
 from erl_audit.model import NO_TIME, Plan
 from erl_audit.timeline import compute
-from tests.erl_audit.conftest import NS, T0, const, make_log, secs, times
+from tests.erl_audit.conftest import NS, T0, const, lead_table, make_log, secs, times
 
 CFG = AuditConfig()
 
@@ -194,30 +194,20 @@ def test_lead_indicator_values() -> None:
     # braking lead: gap 40 m, v_L 10 m/s, a_L −2 m/s²: stops 25 m further; room 40+25−5 = 60 m
     # ego at 10 m/s: a_req = 100 / 120 = 0.8333; ρ = a_req / 2.5
     tl_ = times(10, 10.0)
-    lead = {
-        "t_ns": tl_,
-        "gap_m": np.full(len(tl_), 40.0),
-        "lead_speed_mps": np.full(len(tl_), 10.0),
-        "lead_accel_mps2": np.full(len(tl_), -2.0),
-    }
+    lead = lead_table(tl_, 40.0, 10.0, -2.0)
     log = make_log(speed=10.0, belief=const(0.0), lidar=const(0.0), extra={"lead": lead})
     tl = compute(log, CFG).timeline
     assert np.allclose(tl.f("rho_lead"), (100 / 120) / 2.5)
     assert np.all(tl["constraint"] == 2)
     assert np.allclose(tl.f("margin_m"), 60.0 - (10 * 2 + 100 / 5))
     # slower lead: gap 25 m, v_L 6 m/s, ego 10 m/s: a_req = 16 / (2·20) = 0.4
-    lead2 = {
-        **lead,
-        "gap_m": np.full(len(tl_), 25.0),
-        "lead_speed_mps": np.full(len(tl_), 6.0),
-        "lead_accel_mps2": np.zeros(len(tl_)),
-    }
+    lead2 = lead_table(tl_, 25.0, 6.0, 0.0)
     log2 = make_log(speed=10.0, belief=const(0.0), lidar=const(0.0), extra={"lead": lead2})
     tl2 = compute(log2, CFG).timeline
     assert np.allclose(tl2.f("rho_lead"), 0.4 / 2.5)
     assert np.all(tl2["constraint"] == 0)
     # no room left: 1
-    lead3 = {**lead2, "gap_m": np.full(len(tl_), 4.0)}
+    lead3 = lead_table(tl_, 4.0, 6.0, 0.0)
     log3 = make_log(speed=10.0, belief=const(0.0), lidar=const(0.0), extra={"lead": lead3})
     assert np.allclose(compute(log3, CFG).timeline.f("rho_lead"), 1.0)
 
