@@ -2,7 +2,7 @@
 
 The logs are S0–S9 in both variants with two noise seeds each, written with the native MCAP
 writer into a temporary folder. Each run starts from an empty output folder (so nothing is
-skipped) and is timed end to end, in-process through ``erl_audit.cli.main``: worker start-up,
+skipped) and is timed end to end, in-process through ``erl_audit.app.cli.main``: worker start-up,
 reading, auditing, writing every output, the fleet tables and the index page (best of
 three, after a warm-up run that starts the forkserver once). Then the
 τ_safe sweep over the sample fleet (default seeds) is run once and its table printed.
@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from erl_audit import cli
+from erl_audit.app import cli
 from erl_audit.simulate import SCENARIOS, VARIANTS, default_seed, simulate
 from readers.native_mcap import write_mcap
 

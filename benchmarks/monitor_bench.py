@@ -13,8 +13,8 @@ import time
 
 import numpy as np
 
-from erl_audit.audit import audit
 from erl_audit.config import AuditConfig
+from erl_audit.engine import audit
 from erl_audit.model import DriveLog, LogMeta, Route, StopBar
 from erl_audit.timeline import compute
 

@@ -7,7 +7,7 @@ times, medians of ``--repeat`` runs, warm cache:
 - raw: ``mcap.stream_reader.StreamReader(f).records`` iterated, nothing decoded;
 - engine: ``readers._mcap_io.read_mcap_content`` (records, CRCs, JSON decode, numpy columns);
 - read_mcap: the above plus DriveLog construction and validation;
-- read + audit: ``read_mcap`` then ``erl_audit.audit.audit`` (the later issue's criterion:
+- read + audit: ``read_mcap`` then ``erl_audit.engine.audit`` (the later issue's criterion:
   at most 1.5x raw).
 
 Usage: ``.venv/bin/python benchmarks/native_read.py [--seconds 3600] [--repeat 3] [--out F]``
@@ -119,7 +119,7 @@ def main() -> None:
         t_raw = _median(lambda: _raw(path), args.repeat)
         t_eng = _median(lambda: read_mcap_content(path), args.repeat)
         t_full = _median(lambda: read_mcap(path), args.repeat)
-        from erl_audit.audit import audit
+        from erl_audit.engine import audit
 
         t_audit = _median(lambda: audit(read_mcap(path)), args.repeat)
         for label, sec in (

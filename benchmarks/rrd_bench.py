@@ -2,7 +2,7 @@
 
 The log: 36,000 ticks (10 Hz), odometry, belief and truth at 50 Hz (180,000 rows each),
 GNSS and LiDAR at 10 Hz (36,000 each), SPaT at 1 Hz. By default the AuditResult comes
-from the real ``erl_audit.audit.audit``; ``--synthetic`` builds the timeline directly
+from the real ``erl_audit.engine.audit``; ``--synthetic`` builds the timeline directly
 (every TIMELINE_COLUMNS column) so that only the Rerun writer is measured either way.
 
     .venv/bin/python benchmarks/rrd_bench.py              # median of 3 writes
@@ -85,7 +85,7 @@ def main() -> None:
     if args.synthetic:
         result = _synthetic(log)
     else:
-        from erl_audit.audit import audit
+        from erl_audit.engine import audit
 
         t = time.perf_counter()
         result = audit(log)

@@ -155,7 +155,7 @@ def _op_monitor(path: Path, out: Path, info: dict[str, Any]) -> Callable[[], Non
 
 
 def _op_audit(path: Path, out: Path, info: dict[str, Any]) -> Callable[[], None]:
-    from erl_audit.audit import audit
+    from erl_audit.engine import audit
     from erl_audit.output import write_core_outputs
 
     def run() -> None:
@@ -185,7 +185,7 @@ def _op_audit(path: Path, out: Path, info: dict[str, Any]) -> Callable[[], None]
 
 
 def _audited(path: Path, out: Path, info: dict[str, Any]) -> Any:
-    from erl_audit.audit import audit
+    from erl_audit.engine import audit
     from erl_audit.output import write_core_outputs
 
     result = audit(_open(path))

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from erl_audit.audit import audit
 from erl_audit.config import AuditConfig
+from erl_audit.engine import audit
 from erl_audit.result import AuditResult
 from erl_audit.simulate import PAPER_TABLE_I, SCENARIOS, VARIANTS, simulate
 

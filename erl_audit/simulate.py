@@ -8,7 +8,7 @@ same noise draws:
 - ``eco_only``: plain Eco-CACC, control mode ``eco`` throughout (plus a simple emergency
   brake on a tracked lead, so that a vehicle that ignores the lead does not drive into it);
 - ``erl_gated``: the vehicle ran the gate online. The revocation time is the one the audit
-  recomputes (:func:`erl_audit.audit.recomputed_revocation_ns` on the eco-only streams; the
+  recomputes (:func:`erl_audit.engine.recomputed_revocation_ns` on the eco-only streams; the
   monitor is causal, so the streams before the revocation are the same in both variants).
   From then on the mode is ``fallback``; the eco command keeps running for ``t_r``, then the
   vehicle brakes at ``a_fallback`` to rest and stays there.
@@ -469,7 +469,7 @@ def simulate(
     log = _log(sc, "eco_only", p, drive, noise, t0, seed, None)
     if variant == "eco_only":
         return log
-    from erl_audit.audit import recomputed_revocation_ns
+    from erl_audit.engine import recomputed_revocation_ns
 
     trig_ns = recomputed_revocation_ns(log, cfg)
     trig_k: int | None = None

@@ -8,7 +8,7 @@ avoids; and the traction energy of the counterfactual minus the recorded one on 
 approaches the gate revokes. :func:`aggregate` pools those rows per grid point.
 
 Logs are independent, so the CLI runs :func:`sweep_log` over logs in parallel through
-:func:`erl_audit.fleet.run_fleet`; the job that reads a log lives in the CLI (the core never
+:func:`erl_audit.app.fleet.run_fleet`; the job that reads a log lives in the CLI (the core never
 imports readers).
 """
 
@@ -126,7 +126,7 @@ def parse_grid(specs: Sequence[str], base: AuditConfig | None = None) -> list[Po
 
 # --------------------------------------------------------------------------- per log
 
-#: per-approach values kept at each grid point (from :func:`erl_audit.fleet.approach_rows`)
+#: per-approach values kept at each grid point (from :func:`erl_audit.summary.approach_rows`)
 APPROACH_KEYS: tuple[str, ...] = (
     "approach",
     "outcome",
@@ -174,9 +174,9 @@ class SweepLogResult:
 
 def sweep_log(log: DriveLog, base: AuditConfig, points: Sequence[Point]) -> list[dict[str, Any]]:
     """Audit ``log`` at every grid point; one row per point and approach."""
-    from erl_audit.audit import audit
-    from erl_audit.fleet import approach_rows
+    from erl_audit.engine import audit
     from erl_audit.output import result_dict
+    from erl_audit.summary import approach_rows
 
     rows: list[dict[str, Any]] = []
     for i, pt in enumerate(points):
@@ -255,7 +255,7 @@ def sweep_table(summary: Sequence[Mapping[str, Any]], points: Sequence[Point]) -
     """``sweep.parquet``: one row per grid point."""
     import pyarrow as pa
 
-    from erl_audit.fleet import table_from_rows
+    from erl_audit.summary import table_from_rows
 
     i32, f = pa.int32(), pa.float64()
     cols = [
@@ -282,7 +282,7 @@ def sweep_detail_table(results: Sequence[SweepLogResult], points: Sequence[Point
     """``sweep_approaches.parquet``: one row per grid point, log and approach."""
     import pyarrow as pa
 
-    from erl_audit.fleet import table_from_rows
+    from erl_audit.summary import table_from_rows
 
     s, f, b, i32 = pa.string(), pa.float64(), pa.bool_(), pa.int32()
     types: dict[str, pa.DataType] = {

@@ -23,7 +23,8 @@ from urllib.parse import quote
 import numpy as np
 
 from erl_audit.config import AuditConfig
-from erl_audit.fleet import (
+from erl_audit.result import FINDING_KINDS
+from erl_audit.summary import (
     FLEET_SCHEMA_VERSION,
     VERDICT_ORDER,
     LogSummary,
@@ -31,7 +32,6 @@ from erl_audit.fleet import (
     pooled_rates,
     severity_order,
 )
-from erl_audit.result import FINDING_KINDS
 from erl_audit.sweep import SweepLogResult, best_points
 from reports.svg import Axes, Style, esc, finite_range, nice_ticks
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-from erl_audit.cli import main
+from erl_audit.app.cli import main
 
 SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
 

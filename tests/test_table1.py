@@ -15,7 +15,7 @@ import pytest
 
 import readers
 from erl_audit import AuditConfig
-from erl_audit.audit import audit
+from erl_audit.engine import audit
 from erl_audit.result import AuditResult, DriveMetrics
 from erl_audit.simulate import PAPER_TABLE_I
 

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from erl_audit.audit import audit
 from erl_audit.config import AuditConfig
 from erl_audit.energy import battery_energy_j, fallback_stop, power_w, traction_energy_j
+from erl_audit.engine import audit
 from erl_audit.monitor import d_stop, ema
 from erl_audit.timeline import compute
 from tests.erl_audit.conftest import NS, T0, const, make_log, secs, times

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from erl_audit.audit import audit
 from erl_audit.config import AuditConfig
+from erl_audit.engine import audit
 from erl_audit.errors import ChannelSchemaError, ConfigError, MissingChannelError
 from erl_audit.gate import hysteresis, latch, run_length
 from erl_audit.model import DriveLog, LogMeta, Route, StopBar

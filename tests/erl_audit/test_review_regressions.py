@@ -7,8 +7,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from erl_audit.audit import audit
 from erl_audit.config import AuditConfig
+from erl_audit.engine import audit
 from erl_audit.model import NO_TIME, DriveLog, LogMeta, Route, StopBar
 from erl_audit.timeline import compute
 from tests.erl_audit.conftest import NS, T0, const, lead_table, make_log, secs, times

@@ -142,7 +142,7 @@ def test_stale_stream() -> None:
 
 
 def test_no_spat_channel_gives_zero_and_says_so() -> None:
-    from erl_audit.audit import audit
+    from erl_audit.engine import audit
 
     log = make_log(belief=const(0.0), lidar=const(0.0), bar_s_m=150.0)
     res = audit(log, CFG)

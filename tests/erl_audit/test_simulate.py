@@ -252,7 +252,7 @@ def test_lead_and_priority_faults(eco: dict[str, DriveLog]) -> None:
 
 
 def test_gated_fallback(eco: dict[str, DriveLog], gated_s3: DriveLog) -> None:
-    from erl_audit.audit import recomputed_revocation_ns
+    from erl_audit.engine import recomputed_revocation_ns
 
     log = gated_s3
     trig = log.meta.extra["online_revocation_ns"]

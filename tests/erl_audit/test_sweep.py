@@ -11,9 +11,10 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-from erl_audit import cli, fleet
-from erl_audit.audit import audit
+from erl_audit import summary
+from erl_audit.app import cli, exit_codes
 from erl_audit.config import AuditConfig
+from erl_audit.engine import audit
 from erl_audit.errors import ErlAuditError, UsageError
 from erl_audit.model import DriveLog
 from erl_audit.simulate import simulate
@@ -170,7 +171,7 @@ def test_sweep_cli(sweep_dir: Path, tmp_path: Path) -> None:
     code = cli.main(
         ["sweep", str(sweep_dir), "--set", "tau_safe=0.30:0.60:0.05", "-o", str(out), "--jobs", "2"]
     )
-    assert code == cli.EXIT_OK
+    assert code == exit_codes.EXIT_OK
     df = pd.read_parquet(out / "sweep.parquet")
     assert df.tau_safe.tolist() == list(TAUS)
     assert (df.logs == 3).all() and (df.approaches == 3).all() and (df.failed == 0).all()
@@ -179,7 +180,7 @@ def test_sweep_cli(sweep_dir: Path, tmp_path: Path) -> None:
     assert (at.required, at.missed, at.confirmed, at.spurious, at.late) == (3, 2, 1, 0, 0)
     assert at.before_bar == 2 and at.hazards_prevented == 1  # S3's red-light crossing
     meta = pq.read_schema(out / "sweep.parquet").metadata
-    assert meta[fleet.META_SCHEMA_VERSION] == fleet.FLEET_SCHEMA_VERSION.encode()
+    assert meta[summary.META_SCHEMA_VERSION] == summary.FLEET_SCHEMA_VERSION.encode()
     con = duckdb.connect()
     detail = con.execute(
         f"select log_id, trigger_s from '{out / 'sweep_approaches.parquet'}' "
@@ -203,7 +204,7 @@ def test_sweep_cli_two_parameters_and_bad_log(sweep_dir: Path, tmp_path: Path) -
     code = cli.main(
         ["sweep", str(src), "--set", "tau_safe=0.4,0.5", "--set", "kappa=0.6,1.0", "-o", str(out)]
     )
-    assert code == cli.EXIT_FINDINGS  # a log could not be read
+    assert code == exit_codes.EXIT_FINDINGS  # a log could not be read
     df = pd.read_parquet(out / "sweep.parquet")
     assert list(zip(df.tau_safe, df.kappa, strict=True)) == [
         (0.4, 0.6),
@@ -214,4 +215,4 @@ def test_sweep_cli_two_parameters_and_bad_log(sweep_dir: Path, tmp_path: Path) -
     assert (df.logs == 1).all() and (df.failed == 1).all()
     page = (out / "sweep.html").read_text(encoding="utf-8")
     assert "broken.mcap" in page and "could not be read" in page
-    assert cli.main(["sweep", str(src), "--set", "nope=1", "-o", str(out)]) == cli.EXIT_INPUT
+    assert cli.main(["sweep", str(src), "--set", "nope=1", "-o", str(out)]) == exit_codes.EXIT_INPUT

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import readers
-from erl_audit.cli import main
+from erl_audit.app.cli import main
 
 HUSKY = (
     Path(__file__).resolve().parents[2]

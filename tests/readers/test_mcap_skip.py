@@ -22,7 +22,7 @@ from mcap.records import Channel, Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, IndexType, Writer
 
-from erl_audit import cli
+from erl_audit.app import pipeline
 from erl_audit.errors import InputError
 from erl_audit.model import DriveLog
 from readers import _mcap_io
@@ -340,12 +340,16 @@ def test_an_error_mid_scan_stops_the_hash_threads(
 
 def test_the_cli_fingerprints_large_inputs_only(tmp_path: Path, blob_mcap: Path) -> None:
     sha = hashlib.sha256(blob_mcap.read_bytes()).hexdigest()
-    assert cli._file_sha(blob_mcap) == sha
-    assert cli._file_sha(blob_mcap, fingerprint_above=0) == expected_fingerprint(blob_mcap)
-    assert cli._file_sha(None) is None
+    assert pipeline._file_sha(blob_mcap) == sha
+    assert pipeline._file_sha(blob_mcap, fingerprint_above=0) == expected_fingerprint(blob_mcap)
+    assert pipeline._file_sha(None) is None
     other = tmp_path / "notes.txt"
     other.write_text("not a log\n", encoding="utf-8")
-    assert cli._file_sha(other, fingerprint_above=0) == hashlib.sha256(b"not a log\n").hexdigest()
+    assert (
+        pipeline._file_sha(other, fingerprint_above=0) == hashlib.sha256(b"not a log\n").hexdigest()
+    )
     copy = tmp_path / "copy.mcap"
     shutil.copy(blob_mcap, copy)
-    assert cli._file_sha(copy, fingerprint_above=0) == cli._file_sha(blob_mcap, fingerprint_above=0)
+    assert pipeline._file_sha(copy, fingerprint_above=0) == pipeline._file_sha(
+        blob_mcap, fingerprint_above=0
+    )

@@ -308,8 +308,8 @@ SAMPLE_S3 = Path(__file__).resolve().parents[2] / "sample_logs" / "S3_eco_only.m
 @pytest.mark.skipif(not SAMPLE_S3.exists(), reason="sample_logs/S3_eco_only.mcap not generated yet")
 def test_real_s3_sample_narrative() -> None:
     import readers
-    from erl_audit.audit import audit
     from erl_audit.config import AuditConfig
+    from erl_audit.engine import audit
 
     result = audit(readers.open_log(SAMPLE_S3), AuditConfig())
     ap = result.approaches[0]

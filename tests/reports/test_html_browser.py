@@ -35,8 +35,8 @@ pytestmark = pytest.mark.skipif(
 
 
 def _sample_result(scenario: str = "S3", variant: str = "eco_only") -> AuditResult:
-    from erl_audit.audit import audit
     from erl_audit.config import AuditConfig
+    from erl_audit.engine import audit
 
     for ext in (".mcap", ""):
         path = REPO / "sample_logs" / f"{scenario}_{variant}{ext}"

@@ -451,7 +451,7 @@ def _check_against_result(path: Path, result: AuditResult) -> None:
 
 def test_simulated_scenario_through_the_real_audit(tmp_path: Path) -> None:
     simulate = pytest.importorskip("erl_audit.simulate").simulate
-    audit = pytest.importorskip("erl_audit.audit").audit
+    audit = pytest.importorskip("erl_audit.engine").audit
     result = audit(simulate("S3", "eco_only"))
     assert len(result.findings) >= 2
     path = rerun_log.write_rrd(result, tmp_path / "S3" / "audit.rrd")
@@ -473,7 +473,7 @@ def test_committed_sample_log(sample: Path, tmp_path: Path) -> None:
     open_log = getattr(readers, "open_log", None)
     if open_log is None:
         pytest.skip("readers.open_log does not exist yet")
-    audit = pytest.importorskip("erl_audit.audit").audit
+    audit = pytest.importorskip("erl_audit.engine").audit
     result = audit(open_log(sample))
     path = rerun_log.write_rrd(result, tmp_path / "audit.rrd")
     _check_against_result(path, result)

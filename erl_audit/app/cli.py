@@ -15,14 +15,19 @@ import argparse
 import sys
 import traceback
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
+from erl_audit.app.exit_codes import EXIT_FINDINGS, EXIT_INPUT, EXIT_INTERNAL, EXIT_OK
+from erl_audit.app.pipeline import (
+    AuditOptions,
+    find_logs,
+    load_config,
+    open_log,
+    process_log,
+)
+from erl_audit.app.sweep import cmd_sweep
 from erl_audit.errors import ErlAuditError, UsageError
-from erl_audit.fleet import LogSummary
-
-EXIT_OK, EXIT_FINDINGS, EXIT_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
+from erl_audit.summary import LogSummary
 
 _EPILOG_MAIN = """\
 examples:
@@ -33,26 +38,6 @@ examples:
   erl-audit view out/S3_eco_only/audit.rrd          open the trust timeline in Rerun
   erl-audit config > my.toml                        the default configuration, to edit
 """
-
-
-@dataclass(frozen=True)
-class AuditOptions:
-    """What ``erl-audit audit`` was asked to do (the Namespace stops at the CLI boundary)."""
-
-    paths: tuple[Path, ...]
-    out: Path
-    config_path: Path | None = None
-    mapping: Path | None = None
-    route: Path | None = None
-    html: bool = True
-    rrd: bool = True
-    fail_on: str = "critical"
-    jobs: int = 0
-    engine: str = "local"
-    scheduler: str | None = None
-    force: bool = False
-    connect: str | None = None
-    overrides: tuple[tuple[str, Any], ...] = field(default=())
 
 
 def _add_input(p: argparse.ArgumentParser) -> None:
@@ -211,186 +196,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-# --------------------------------------------------------------------------- wiring
-
-
-def load_config(path: Path | None) -> Any:
-    from erl_audit.config import AuditConfig
-
-    return AuditConfig() if path is None else AuditConfig.from_toml(path)
-
-
-def open_log(path: Path, mapping: Path | None = None, route: Path | None = None) -> Any:
-    """Read one log; the --mapping TOML and --route GeoJSON files are loaded here first."""
-    import readers
-    from readers.mapping import load_mapping
-    from readers.routes import load_route
-
-    kwargs: dict[str, Any] = {}
-    if mapping is not None:
-        kwargs["mapping"] = load_mapping(mapping)
-    if route is not None:
-        kwargs["route"] = load_route(route)
-    return readers.open_log(path, **kwargs)
-
-
-def find_logs(paths: Sequence[Path]) -> list[Path]:
-    import readers
-
-    out: list[Path] = []
-    for p in paths:
-        if p.is_dir() and readers.reader_for(p) is None:
-            found = readers.find_logs(p)
-            if not found:
-                raise UsageError(
-                    f"Found no drive logs (.mcap files or CSV log folders) under {str(p)!r}."
-                )
-            out.extend(found)
-        elif not p.exists():
-            raise UsageError(f"No such file or folder: {str(p)!r}.")
-        else:
-            out.append(p)
-    return out
-
-
-def summarize(result: Any, path: Path, out_dir: Path) -> LogSummary:
-    """The fleet summary of one audit, built from its ``audit.json`` dictionary (a skipped
-    log's summary is built the same way from the file, so both are identical)."""
-    from erl_audit.fleet import summarize_audit
-    from erl_audit.output import result_dict
-
-    return summarize_audit(result_dict(result), path=path, out_dir=out_dir)
-
-
-#: every output file a log folder can hold
-_OUTPUT_NAMES = ("audit.json", "timeline.parquet", "report.html", "audit.rrd")
-
-
-def _wanted_outputs(opts: AuditOptions) -> tuple[str, ...]:
-    return tuple(
-        n
-        for n in _OUTPUT_NAMES
-        if (n != "report.html" or opts.html) and (n != "audit.rrd" or opts.rrd)
-    )
-
-
-def _file_sha(
-    path: Path | None, fingerprint_above: int = 512 << 20, mapping: Path | None = None
-) -> str | None:
-    """What identifies an input's bytes for "skip unchanged logs": the sha256 of the file
-    (or folder); for a file above ``fingerprint_above`` bytes, the reader's fingerprint
-    (``readers._mcap_io.file_fingerprint`` with the log's ``mapping``: an MCAP whose chunks
-    of unneeded topics are not read is not read whole; any other file gets its sha256)."""
-    from erl_audit.fleet import input_sha256
-
-    if path is None or not path.exists():
-        return None
-    if path.is_file() and path.stat().st_size > fingerprint_above:
-        from readers._mcap_io import file_fingerprint
-
-        return file_fingerprint(path, mapping=mapping)
-    return input_sha256(path)
-
-
-def _current_audit(
-    folder: Path, job_key: dict[str, Any], config: dict[str, Any], wanted: Sequence[str]
-) -> dict[str, Any] | None:
-    """The previous audit.json in ``folder`` when it is current: same input bytes, mapping
-    and route (job.json), same configuration and tool version (the audit.json manifest) and
-    every wanted output present; else None."""
-    from erl_audit import __version__
-    from erl_audit.fleet import JOB_FILE, read_json
-
-    job = read_json(folder / JOB_FILE)
-    aud = read_json(folder / "audit.json")
-    if job is None or aud is None or any(job.get(k) != v for k, v in job_key.items()):
-        return None
-    man = aud.get("manifest")
-    if not isinstance(man, dict) or man.get("config") != config:
-        return None
-    if man.get("tool_version") != __version__:
-        return None
-    if any(not (folder / n).is_file() for n in wanted):
-        return None
-    return aud
-
-
-def process_log(task: Any, opts: AuditOptions) -> LogSummary:
-    """Read, audit and write every output of one log (the unit of work of a fleet run).
-
-    ``task`` is an :class:`erl_audit.fleet.FleetTask`: fresh outputs go to its staging
-    folder (the driver moves them into place); when ``task.previous`` holds a current audit
-    of the same input and config, nothing is redone (unless ``--force``).
-    """
-    import json
-    import time
-
-    from erl_audit import __version__
-    from erl_audit.audit import audit
-    from erl_audit.fleet import config_sha256, summarize_audit, write_job_file
-    from erl_audit.output import result_dict, write_core_outputs
-
-    t0 = time.perf_counter()
-    path = Path(task.path)
-    config = load_config(opts.config_path)
-    cfg_dict: dict[str, Any] = json.loads(json.dumps(config.to_dict()))
-    wanted = _wanted_outputs(opts)
-    if not path.exists():
-        from erl_audit.errors import InputError
-
-        raise InputError(f"Log {str(path)!r} does not exist.")
-    job_key: dict[str, Any] = {
-        "source": str(path),
-        "input_sha256": _file_sha(path, mapping=opts.mapping),
-        "mapping_sha256": _file_sha(opts.mapping),
-        "route_sha256": _file_sha(opts.route),
-    }
-    if task.previous is not None and not opts.force:
-        prev = Path(task.previous)
-        aud = _current_audit(prev, job_key, cfg_dict, wanted)
-        if aud is not None:
-            present = tuple(n for n in _OUTPUT_NAMES if (prev / n).is_file())
-            return summarize_audit(
-                aud,
-                path=path,
-                out_dir=prev,
-                status="skipped",
-                outputs=present,
-                job_s=time.perf_counter() - t0,
-            )
-    log = open_log(path, opts.mapping, opts.route)
-    result = audit(log, config)
-    folder = write_core_outputs(result, task.staging)
-    if opts.html:
-        from reports.html import write_report
-
-        write_report(result, folder / "report.html")
-    if opts.rrd:
-        from reports.rerun_log import write_rrd
-
-        write_rrd(result, folder / "audit.rrd")
-    if opts.connect:
-        from reports.rerun_log import stream_to
-
-        stream_to(result, opts.connect)
-    write_job_file(
-        folder,
-        {
-            **job_key,
-            "tool_version": __version__,
-            "config_sha256": config_sha256(cfg_dict),
-            "outputs": list(wanted),
-        },
-    )
-    return summarize_audit(
-        result_dict(result),
-        path=path,
-        out_dir=folder,
-        outputs=wanted,
-        job_s=time.perf_counter() - t0,
-    )
-
-
 def _fmt(v: float | None, spec: str, na: str = "N/A") -> str:
     return na if v is None else format(v, spec)
 
@@ -466,7 +271,8 @@ def _ignored_files(inputs: Sequence[Path], logs: Sequence[Path], out: Path) -> l
 def cmd_audit(ns: argparse.Namespace) -> int:
     from functools import partial
 
-    from erl_audit import fleet
+    from erl_audit import summary
+    from erl_audit.app import executors, fleet
 
     opts = AuditOptions(
         paths=tuple(ns.paths),
@@ -495,19 +301,19 @@ def cmd_audit(ns: argparse.Namespace) -> int:
     tasks = fleet.plan_tasks(paths, out)
     engine = "serial" if opts.engine == "local" and len(tasks) == 1 else opts.engine
     stats = fleet.FleetStats()
-    executor = fleet.make_executor(engine, opts.jobs, opts.scheduler)
+    executor = executors.make_executor(engine, opts.jobs, opts.scheduler)
     try:
         rows = fleet.run_fleet(
             tasks,
             partial(process_log, opts=opts),
             executor,
-            lambda t, fail: fleet.failed_summary(t.path, fail.message, fail.kind),
+            lambda t, fail: summary.failed_summary(t.path, fail.message, fail.kind),
             stats=stats,
         )
     finally:
         executor.close()
     rows = fleet.assign_folders(rows, out, _fleet_root(opts.paths))
-    fleet.write_tables(rows, out)
+    summary.write_tables(rows, out)
     ignored = _ignored_files(opts.paths, paths, out)
     from reports.fleet_html import write_index
 
@@ -600,7 +406,7 @@ def cmd_view(ns: argparse.Namespace) -> int:
             continue
         import tempfile
 
-        from erl_audit.audit import audit
+        from erl_audit.engine import audit
         from reports.rerun_log import write_rrd
 
         result = audit(open_log(p, ns.mapping, ns.route), load_config(ns.config))
@@ -614,70 +420,6 @@ def cmd_view(ns: argparse.Namespace) -> int:
 def cmd_config(ns: argparse.Namespace) -> int:
     print(load_config(ns.config).to_toml(), end="")
     return EXIT_OK
-
-
-def sweep_one(task: Any) -> Any:
-    """Read one log once and audit it at every grid point (the unit of work of a sweep;
-    ``task`` is an :class:`erl_audit.sweep.SweepTask`)."""
-    from erl_audit.sweep import sweep_result
-
-    log = open_log(Path(task.path), task.mapping, task.route)
-    return sweep_result(log, task.path, load_config(task.config_path), task.points)
-
-
-def cmd_sweep(ns: argparse.Namespace) -> int:
-    import os
-
-    from erl_audit import fleet, sweep
-
-    base = load_config(ns.config)
-    points = sweep.parse_grid(ns.grid, base)
-    out: Path = ns.out
-    out.mkdir(parents=True, exist_ok=True)
-    paths = [Path(os.path.abspath(p)) for p in find_logs(ns.paths)]
-    tasks = [sweep.SweepTask(p, tuple(points), ns.config, ns.mapping, ns.route) for p in paths]
-    engine = ns.engine if ns.engine == "dask" else "serial" if len(tasks) == 1 else "local"
-    executor = fleet.make_executor(engine, ns.jobs, ns.scheduler)
-    stats = fleet.FleetStats()
-    try:
-        results = fleet.run_fleet(
-            tasks,
-            sweep_one,
-            executor,
-            lambda t, fail: sweep.SweepLogResult(str(t.path), t.path.name, "", error=fail.message),
-            desc="sweeping",
-            stats=stats,
-        )
-    finally:
-        executor.close()
-    summary = sweep.aggregate(results, points)
-    fleet.write_parquet(sweep.sweep_table(summary, points), out / "sweep.parquet")
-    fleet.write_parquet(sweep.sweep_detail_table(results, points), out / "sweep_approaches.parquet")
-    from reports.fleet_html import write_sweep
-
-    write_sweep(summary, points, results, out / "sweep.html", base=base)
-    keys = list(points[0])
-    head = "  ".join(f"{k:>10}" for k in keys)
-    print(f"{head}  required  before_bar  missed  late  spurious  prevented  ΔE [kJ]")
-    for s in summary:
-        vals = "  ".join(f"{s[k]!s:>10}" for k in keys)
-        print(
-            f"{vals}  {s['required']:>8}  {s['before_bar']:>10}  {s['missed']:>6}  {s['late']:>4}  "
-            f"{s['spurious']:>8}  {s['hazards_prevented']:>9}  {s['energy_delta_kj']:>7.1f}"
-        )
-    failed = [r for r in results if r.error]
-    for r in failed:
-        print(f"ERROR {r.path}: {r.error}", file=sys.stderr)
-    for tb in stats.tracebacks:
-        print(tb, file=sys.stderr)
-    print(
-        f"{len(results) - len(failed)} log(s) swept over {len(points)} point(s), "
-        f"{len(failed)} failed; {out / 'sweep.html'}",
-        file=sys.stderr,
-    )
-    if stats.internal:
-        return EXIT_INTERNAL
-    return EXIT_FINDINGS if failed else EXIT_OK
 
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {

@@ -1,17 +1,11 @@
-"""Fleet runs: many logs audited in parallel, one bad log failing alone (DESIGN §8–§10).
+"""Fleet summaries and tables: one small record per audited log, built from its
+``audit.json`` dictionary, and the fleet tables (``logs.parquet``, ``findings.parquet``,
+schema in ``docs/tables.md``) built from those records (DESIGN §8).
 
-The unit of work (``process_log`` of the CLI, which reads a log and writes its reports) is
-passed in as a picklable callable, so the core never imports readers or reports. It runs on
-an executor: local processes (:class:`LocalExecutor`, ``concurrent.futures``), a Dask
-cluster (:class:`DaskExecutor`, ``dask.distributed``) or in this process
-(:class:`SerialExecutor`). They share one code path, :func:`run_fleet`; only ``submit`` and
-``as_completed`` differ (the :class:`FleetExecutor` protocol).
-
-Workers return small picklable :class:`LogSummary` records, never an ``AuditResult``. A
-summary is built from the audit's JSON dictionary (:func:`erl_audit.output.result_dict`),
-the same whether the log was just audited or skipped because its ``audit.json`` is current,
-and the fleet tables (``logs.parquet``, ``findings.parquet``, schema in ``docs/tables.md``)
-are built from the summaries.
+A summary is the same whether the log was just audited or skipped because its
+``audit.json`` is current. The CLI's terminal table, the fleet index page and the tables all
+read these records; none of them goes back to a log. Part of the core: it derives, it does
+not run anything (the fleet runner is :mod:`erl_audit.app.fleet`).
 """
 
 from __future__ import annotations
@@ -19,38 +13,28 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
-import shutil
-import sys
-import traceback
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol, TypeVar
+from typing import TYPE_CHECKING, Any
 
-from erl_audit.errors import ErlAuditError, UsageError
 from erl_audit.result import FINDING_KINDS, SEVERITY_RANK
 
 if TYPE_CHECKING:
     import pyarrow as pa
 
-T = TypeVar("T")
-S = TypeVar("S")
-
 #: version of the fleet tables' schema (``logs.parquet``, ``findings.parquet``, ``sweep*.parquet``)
 FLEET_SCHEMA_VERSION = "1"
+
 #: Parquet metadata keys
 META_SCHEMA_VERSION = b"erl_audit.fleet_schema_version"
+
 META_TABLE = b"erl_audit.table"
-#: sidecar written next to each log's audit.json: what the fleet runner needs to skip it
-JOB_FILE = "job.json"
-STAGING_DIR = ".staging"
+
 VERDICT_ORDER: dict[str, int] = {"FAIL": 0, "ERROR": 1, "REVIEW": 2, "PASS": 3}
+
 #: columns that differ from run to run (excluded when comparing tables)
 TIMING_COLUMNS: tuple[str, ...] = ("job_s", "generated_at", "status")
-
-
-# --------------------------------------------------------------------------- summaries
 
 
 @dataclass(frozen=True)
@@ -291,382 +275,6 @@ def summarize_audit(
     )
 
 
-# --------------------------------------------------------------------------- inputs
-
-
-def input_sha256(path: Path | str) -> str:
-    """sha256 of a log's bytes: of the file, or for a folder (a CSV log) of every regular
-    file below it, as ``relpath\\0size\\0bytes`` in path order. For an MCAP file this is the
-    ``input.sha256`` the reader puts into the manifest."""
-    p = Path(path)
-    digest = hashlib.sha256()
-    if p.is_file():
-        with p.open("rb") as fh:
-            while block := fh.read(1 << 20):
-                digest.update(block)
-        return digest.hexdigest()
-    files = sorted(
-        (q for q in p.rglob("*") if q.is_file()), key=lambda q: q.relative_to(p).as_posix()
-    )
-    for q in files:
-        data = q.read_bytes()
-        digest.update(f"{q.relative_to(p).as_posix()}\0{len(data)}\0".encode())
-        digest.update(data)
-    return digest.hexdigest()
-
-
-@dataclass(frozen=True)
-class FleetTask:
-    """One log of a fleet run, as sent to a worker (absolute paths: a cluster shares them)."""
-
-    path: Path
-    #: where a fresh audit writes its outputs (moved into place by the driver)
-    staging: Path
-    #: the output folder a previous run wrote for this source, if any
-    previous: Path | None = None
-
-
-def read_json(path: Path) -> dict[str, Any] | None:
-    try:
-        with path.open(encoding="utf-8") as fh:
-            data = json.load(fh)
-    except (OSError, ValueError):
-        return None
-    return data if isinstance(data, dict) else None
-
-
-def write_job_file(folder: Path, record: Mapping[str, Any]) -> None:
-    text = json.dumps(record, indent=2, sort_keys=True) + "\n"
-    (folder / JOB_FILE).write_text(text, encoding="utf-8")
-
-
-def _owner(folder: Path) -> str | None:
-    """The source a previous run's output folder belongs to (from job.json, else audit.json)."""
-    job = read_json(folder / JOB_FILE)
-    if job is not None and isinstance(job.get("source"), str):
-        return str(job["source"])
-    aud = read_json(folder / "audit.json")
-    if aud is not None:
-        try:
-            return str(aud["manifest"]["input"]["path"])
-        except (KeyError, TypeError):
-            return None
-    return None
-
-
-def previous_outputs(out: Path) -> dict[str, Path]:
-    """source path -> output folder, for every log folder a previous run left in ``out``."""
-    found: dict[str, Path] = {}
-    if not out.is_dir():
-        return found
-    for sub in sorted(out.iterdir()):
-        if sub.is_dir() and not sub.name.startswith(".") and (sub / "audit.json").is_file():
-            src = _owner(sub)
-            if src is not None:
-                found.setdefault(src, sub)
-    return found
-
-
-def plan_tasks(paths: Sequence[Path], out: Path) -> list[FleetTask]:
-    """Tasks for ``paths`` (made absolute) with staging folders under ``out/.staging`` and the
-    previous output folder of each source."""
-    prev = previous_outputs(out)
-    staging = out.resolve() / STAGING_DIR
-    if staging.exists():
-        shutil.rmtree(staging)
-    tasks = []
-    for i, p in enumerate(paths):
-        ap = Path(os.path.abspath(p))
-        tasks.append(FleetTask(ap, staging / f"{i:06d}", prev.get(str(ap))))
-    return tasks
-
-
-def _rel_tag(path: Path, root: Path | None) -> str:
-    from erl_audit.output import safe_id
-
-    try:
-        rel = path.relative_to(root) if root is not None else Path(path.name)
-    except ValueError:
-        rel = Path(path.name)
-    return safe_id(rel.as_posix().replace("/", "_"))
-
-
-def assign_folders(rows: Sequence[LogSummary], out: Path, root: Path | None) -> list[LogSummary]:
-    """Give every audited log a unique output folder under ``out`` and move fresh outputs
-    there from staging.
-
-    The folder is the sanitized log id. When several sources of this run share a log id,
-    the first in path order keeps it and the others get ``<log_id>__<path relative to the
-    fleet root>`` (then a short hash of the path, should that still collide). A folder that
-    a previous run wrote for another source, not part of this run, is never overwritten.
-    """
-    from erl_audit.output import safe_id
-
-    out = out.resolve()
-    claimed: dict[str, str] = {}
-    result: list[LogSummary] = []
-    for r in sorted(rows, key=lambda r: r.path):
-        if r.error:
-            result.append(r)
-            continue
-        base = safe_id(r.log_id)
-        tag = _rel_tag(Path(r.path), root)
-        digest = hashlib.sha256(r.path.encode()).hexdigest()[:8]
-        for name in (base, f"{base}__{tag}"[:120], f"{base}__{digest}"):
-            if name in claimed:
-                continue
-            target = out / name
-            owner = _owner(target) if target.exists() else None
-            if target.exists() and owner is not None and owner != r.path:
-                continue
-            break
-        claimed[name] = r.path
-        result.append(replace(r, key=name, out_dir=str(out / name)))
-    # move into place (fresh outputs from staging; a skipped log's folder if its name changed)
-    by_path = {r.path: r for r in result}
-    for r in rows:
-        new = by_path[r.path]
-        if r.error or Path(r.out_dir) == Path(new.out_dir):
-            continue
-        target = Path(new.out_dir)
-        if target.exists():
-            shutil.rmtree(target)
-        shutil.move(r.out_dir, target)
-    staging = out / STAGING_DIR
-    if staging.exists():
-        shutil.rmtree(staging, ignore_errors=True)
-    order = {r.path: i for i, r in enumerate(rows)}
-    return sorted(result, key=lambda r: order[r.path])
-
-
-# --------------------------------------------------------------------------- executors
-
-
-class Handle(Protocol):
-    """What ``submit`` returns: ``concurrent.futures.Future`` and ``distributed.Future``."""
-
-    def result(self) -> Any: ...
-
-
-class FleetExecutor(Protocol):
-    """Where fleet jobs run. ``submit`` one call; ``as_completed`` yields handles as they
-    finish; ``close`` releases the workers."""
-
-    name: str
-    workers: int
-
-    def submit(self, fn: Callable[..., Any], *args: Any) -> Handle: ...
-
-    def as_completed(self, handles: Sequence[Handle]) -> Iterator[Handle]: ...
-
-    def close(self) -> None: ...
-
-
-@dataclass
-class _Done:
-    value: Any = None
-    exc: BaseException | None = None
-
-    def result(self) -> Any:
-        if self.exc is not None:
-            raise self.exc
-        return self.value
-
-
-class SerialExecutor:
-    """Runs each job in this process when submitted (debugging, tiny fleets, tests)."""
-
-    name = "serial"
-    workers = 1
-
-    def submit(self, fn: Callable[..., Any], *args: Any) -> Handle:
-        try:
-            return _Done(fn(*args))
-        except Exception as exc:
-            return _Done(exc=exc)
-
-    def as_completed(self, handles: Sequence[Handle]) -> Iterator[Handle]:
-        return iter(handles)
-
-    def close(self) -> None:
-        return None
-
-
-#: modules a worker process imports before its first job (forkserver preload)
-PRELOAD: tuple[str, ...] = ("numpy", "pandas", "pyarrow", "erl_audit.audit")
-
-
-def _one_thread_per_worker() -> None:
-    """Workers already run one per core: keep the Rust thread pools (rerun's rayon) from
-    each starting one thread per core too (measured: 27 ms per rrd alone, 80 ms each with
-    two workers oversubscribed, 30–50 ms with one thread each)."""
-    os.environ.setdefault("RAYON_NUM_THREADS", "1")
-
-
-class LocalExecutor:
-    """Local worker processes (``concurrent.futures.ProcessPoolExecutor``, forkserver: a
-    clean process per worker even when the caller runs threads)."""
-
-    name = "local"
-
-    def __init__(self, workers: int, preload: Sequence[str] = PRELOAD) -> None:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        self.workers = max(1, workers)
-        method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else None
-        ctx = multiprocessing.get_context(method)
-        if method == "forkserver":
-            ctx.set_forkserver_preload(list(preload))
-        self._pool = ProcessPoolExecutor(
-            max_workers=self.workers, mp_context=ctx, initializer=_one_thread_per_worker
-        )
-
-    def submit(self, fn: Callable[..., Any], *args: Any) -> Handle:
-        return self._pool.submit(fn, *args)
-
-    def as_completed(self, handles: Sequence[Handle]) -> Iterator[Handle]:
-        from concurrent.futures import Future, as_completed
-
-        futures: list[Future[Any]] = list(handles)  # type: ignore[arg-type]
-        return iter(as_completed(futures))
-
-    def close(self) -> None:
-        self._pool.shutdown(wait=True, cancel_futures=True)
-
-
-class DaskExecutor:
-    """A ``dask.distributed`` cluster: the scheduler at ``address``, else a LocalCluster of
-    ``workers`` single-threaded worker processes bound to 127.0.0.1, without a dashboard."""
-
-    name = "dask"
-
-    def __init__(self, workers: int, address: str | None = None) -> None:
-        import importlib
-        import logging
-
-        dist: Any = importlib.import_module("distributed")  # partly typed: used as Any
-        self._dist = dist
-        self._cluster: Any = None
-        if address is None:
-            self._cluster = dist.LocalCluster(
-                n_workers=max(1, workers),
-                threads_per_worker=1,
-                processes=True,
-                host="127.0.0.1",
-                dashboard_address=None,
-                silence_logs=logging.ERROR,
-            )
-            self._client: Any = dist.Client(self._cluster)
-        else:
-            try:
-                self._client = dist.Client(address, timeout="10s")
-            except (OSError, TimeoutError) as err:
-                raise UsageError(
-                    f"Cannot reach the Dask scheduler at {address!r} ({err})."
-                ) from None
-        self.workers = max(1, len(self._client.scheduler_info().get("workers", {})))
-
-    def submit(self, fn: Callable[..., Any], *args: Any) -> Handle:
-        fut: Handle = self._client.submit(fn, *args, pure=False)
-        return fut
-
-    def as_completed(self, handles: Sequence[Handle]) -> Iterator[Handle]:
-        return iter(self._dist.as_completed(list(handles)))
-
-    def close(self) -> None:
-        self._client.close()
-        if self._cluster is not None:
-            self._cluster.close()
-
-
-def make_executor(engine: str, jobs: int, scheduler: str | None = None) -> FleetExecutor:
-    """``engine`` local | dask | serial; ``jobs`` 0 means one worker per core."""
-    n = jobs if jobs > 0 else (os.cpu_count() or 1)
-    if engine == "local":
-        return LocalExecutor(n)
-    if engine == "dask":
-        return DaskExecutor(n, scheduler)
-    if engine == "serial":
-        return SerialExecutor()
-    raise UsageError(f"Unknown engine {engine!r}; choose local or dask.")
-
-
-# --------------------------------------------------------------------------- running
-
-
-@dataclass(frozen=True)
-class JobFailure:
-    """A job that raised: ``kind`` input (an ErlAuditError: bad input) or internal (a bug)."""
-
-    message: str
-    kind: str
-    detail: str = ""
-
-
-def guarded(job: Callable[[T], S], item: T) -> S | JobFailure:
-    """Run ``job(item)``, turning any exception into a :class:`JobFailure` (runs in the
-    worker, so that one bad log cannot take others down)."""
-    try:
-        return job(item)
-    except ErlAuditError as err:
-        return JobFailure(str(err), "input")
-    except Exception as err:
-        return JobFailure(
-            f"internal error ({type(err).__name__}: {err})", "internal", traceback.format_exc()
-        )
-
-
-@dataclass
-class FleetStats:
-    failed: int = 0
-    internal: int = 0
-    tracebacks: list[str] = field(default_factory=list)
-
-
-def run_fleet(
-    items: Sequence[T],
-    job: Callable[[T], S],
-    executor: FleetExecutor,
-    on_error: Callable[[T, JobFailure], S],
-    *,
-    progress: bool = True,
-    desc: str = "auditing",
-    stats: FleetStats | None = None,
-) -> list[S]:
-    """``job`` over ``items`` on ``executor``; results in the order of ``items``. A job that
-    fails (or whose worker dies) gives ``on_error(item, failure)`` instead."""
-    from tqdm import tqdm
-
-    st = stats if stats is not None else FleetStats()
-    handles = [executor.submit(guarded, job, item) for item in items]
-    index = {id(h): i for i, h in enumerate(handles)}
-    results: list[S | None] = [None] * len(items)
-    bar = tqdm(total=len(items), desc=desc, unit="log", file=sys.stderr, disable=not progress)
-    try:
-        for h in executor.as_completed(handles):
-            i = index[id(h)]
-            try:
-                value: S | JobFailure = h.result()
-            except Exception as err:  # the worker died, or the cluster lost it
-                value = JobFailure(f"worker failed ({type(err).__name__}: {err})", "internal")
-            if isinstance(value, JobFailure):
-                st.failed += 1
-                if value.kind == "internal":
-                    st.internal += 1
-                    if value.detail:
-                        st.tracebacks.append(value.detail)
-                value = on_error(items[i], value)
-            results[i] = value
-            bar.update(1)
-    finally:
-        bar.close()
-    return [r for r in results if r is not None]
-
-
-# --------------------------------------------------------------------------- tables
-
-
 def _pa_schema(table: str, columns: Sequence[tuple[str, pa.DataType]]) -> pa.Schema:
     import pyarrow as pa
 
@@ -855,9 +463,6 @@ def write_tables(rows: Sequence[LogSummary], out: Path) -> tuple[Path, Path]:
         write_parquet(logs_table(rows), out / "logs.parquet"),
         write_parquet(findings_table(rows), out / "findings.parquet"),
     )
-
-
-# --------------------------------------------------------------------------- pooled rates
 
 
 @dataclass(frozen=True)

@@ -1,5 +1,5 @@
 """Fleet audits: a folder of simulated logs (MCAP and CSV, written with the native writers)
-plus broken files, audited in parallel through ``erl_audit.cli.main`` in-process.
+plus broken files, audited in parallel through ``erl_audit.app.cli.main`` in-process.
 
 The fleet folder holds:
 - ``S3_eco_only.mcap`` and ``S3_eco_only_csv/`` (the same log twice: equal log ids),
@@ -24,7 +24,8 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-from erl_audit import cli, fleet
+from erl_audit import summary
+from erl_audit.app import cli, executors, exit_codes, fleet
 from erl_audit.errors import InputError
 from erl_audit.model import DriveLog
 from erl_audit.result import FINDING_KINDS
@@ -73,7 +74,9 @@ def _audit_json(out: Path, key: str) -> dict[str, Any]:
 
 def test_fleet_exit_code_and_folders(local_run: tuple[Path, int]) -> None:
     out, code = local_run
-    assert code == cli.EXIT_FINDINGS  # two logs failed (and S3 eco_only has a critical finding)
+    assert (
+        code == exit_codes.EXIT_FINDINGS
+    )  # two logs failed (and S3 eco_only has a critical finding)
     folders = sorted(p.name for p in out.iterdir() if p.is_dir())
     # equal log ids are disambiguated: the first in path order keeps the plain id
     assert folders == ["S0_eco_only", "S3_eco_only", "S3_eco_only__S3_eco_only_csv", "S5_erl_gated"]
@@ -132,8 +135,8 @@ def test_findings_table_and_schema(local_run: tuple[Path, int]) -> None:
     out, _ = local_run
     for name, table in (("logs.parquet", "logs"), ("findings.parquet", "findings")):
         meta = pq.read_schema(out / name).metadata
-        assert meta[fleet.META_SCHEMA_VERSION] == fleet.FLEET_SCHEMA_VERSION.encode()
-        assert meta[fleet.META_TABLE] == table.encode()
+        assert meta[summary.META_SCHEMA_VERSION] == summary.FLEET_SCHEMA_VERSION.encode()
+        assert meta[summary.META_TABLE] == table.encode()
     fdf = pd.read_parquet(out / "findings.parquet")
     for key in fdf.log_key.unique():
         aj = _audit_json(out, str(key))
@@ -191,9 +194,9 @@ def test_index_page(local_run: tuple[Path, int]) -> None:
     assert "http://" not in page.replace('xmlns="http://www.w3.org/2000/svg"', "")
     assert "https://" not in page
     # pooled rates: fleet row first (4 approaches: S3 twice missed, S0 missed, S5 confirmed)
-    rates = fleet.pooled_rates(
+    rates = summary.pooled_rates(
         [
-            fleet.summarize_audit(_audit_json(out, k), path=k, out_dir=out / k)
+            summary.summarize_audit(_audit_json(out, k), path=k, out_dir=out / k)
             for k in ("S0_eco_only", "S3_eco_only", "S3_eco_only__S3_eco_only_csv", "S5_erl_gated")
         ]
     )
@@ -203,9 +206,9 @@ def test_index_page(local_run: tuple[Path, int]) -> None:
 
 def test_index_escapes_log_strings(tmp_path: Path) -> None:
     evil = '<script>alert("x")</script>'
-    row = fleet.failed_summary(tmp_path / f"{evil}.mcap", f"bad {evil}")
+    row = summary.failed_summary(tmp_path / f"{evil}.mcap", f"bad {evil}")
     ok = replace(
-        fleet.failed_summary(tmp_path / "a.mcap", ""),
+        summary.failed_summary(tmp_path / "a.mcap", ""),
         error="",
         status="audited",
         verdict="PASS",
@@ -253,7 +256,7 @@ def test_rerun_skips_unchanged(fleet_dir: Path, tmp_path: Path) -> None:
     }
     assert (out / "S3_eco_only" / "audit.json").stat().st_mtime_ns == mtime
     again = pd.read_parquet(out / "logs.parquet")
-    drop = list(fleet.TIMING_COLUMNS)
+    drop = list(summary.TIMING_COLUMNS)
     pd.testing.assert_frame_equal(first.drop(columns=drop), again.drop(columns=drop))
     assert "unchanged" in (out / "index.html").read_text(encoding="utf-8")
 
@@ -290,8 +293,8 @@ def test_dask_equals_local(fleet_dir: Path, local_run: tuple[Path, int], tmp_pat
     code = cli.main(
         ["audit", str(fleet_dir), "-o", str(out), "--no-rrd", "--jobs", "2", "--engine", "dask"]
     )
-    assert code == cli.EXIT_FINDINGS
-    drop = list(fleet.TIMING_COLUMNS)
+    assert code == exit_codes.EXIT_FINDINGS
+    drop = list(summary.TIMING_COLUMNS)
     for name in ("logs.parquet", "findings.parquet"):
         a = pd.read_parquet(out_local / name)
         b = pd.read_parquet(out / name)
@@ -305,7 +308,10 @@ def test_dask_equals_local(fleet_dir: Path, local_run: tuple[Path, int], tmp_pat
 def test_single_bad_log_is_input_error(tmp_path: Path) -> None:
     bad = tmp_path / "empty.mcap"
     bad.write_bytes(b"")
-    assert cli.main(["audit", str(bad), "-o", str(tmp_path / "o"), "--no-rrd"]) == cli.EXIT_INPUT
+    assert (
+        cli.main(["audit", str(bad), "-o", str(tmp_path / "o"), "--no-rrd"])
+        == exit_codes.EXIT_INPUT
+    )
 
 
 # --------------------------------------------------------------------------- units
@@ -324,7 +330,7 @@ def test_run_fleet_isolates_failures() -> None:
     out = fleet.run_fleet(
         [1, 2, 3, 4],
         _boom,
-        fleet.SerialExecutor(),
+        executors.SerialExecutor(),
         lambda item, fail: -item if fail.kind == "input" else -100 * item,
         progress=False,
         stats=stats,
@@ -335,7 +341,7 @@ def test_run_fleet_isolates_failures() -> None:
 
 
 def test_run_fleet_local_processes() -> None:
-    ex = fleet.LocalExecutor(2)
+    ex = executors.LocalExecutor(2)
     try:
         out = fleet.run_fleet([4, 2, 1], _boom, ex, lambda i, f: -i, progress=False)
     finally:
@@ -361,7 +367,7 @@ def test_assign_folders_disambiguates(tmp_path: Path) -> None:
         (staged / "audit.json").write_text("{}", encoding="utf-8")
         rows.append(
             replace(
-                fleet.failed_summary(tmp_path / rel, ""),
+                summary.failed_summary(tmp_path / rel, ""),
                 error="",
                 log_id="drive" if i < 2 else "drive__b_drive.mcap",
                 out_dir=str(staged),
@@ -411,7 +417,7 @@ def test_dask_scheduler_address_and_rrd(tmp_path: Path) -> None:
                 "--no-html",
             ]
         )
-    assert code == cli.EXIT_OK  # S8 eco_only: REVIEW (major), below --fail-on critical
+    assert code == exit_codes.EXIT_OK  # S8 eco_only: REVIEW (major), below --fail-on critical
     df = pd.read_parquet(out / "logs.parquet").set_index("log_key")
     assert df.audit_rrd.to_dict() == {
         "S7_erl_gated": "S7_erl_gated/audit.rrd",

@@ -1,0 +1,227 @@
+"""Fleet runs: many logs audited in parallel, one bad log failing alone (DESIGN §8–§10).
+
+The unit of work (:func:`erl_audit.app.pipeline.process_log`, which reads a log and writes
+its reports) is passed in as a picklable callable and runs on an executor
+(:mod:`erl_audit.app.executors`). Workers return small picklable
+:class:`erl_audit.summary.LogSummary` records, never an ``AuditResult``. This module plans
+the output folders (one per log, unique when log ids collide), finds previous outputs to
+skip, and runs the executor with a progress bar.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, TypeVar
+
+if TYPE_CHECKING:
+    pass
+
+from erl_audit.app.executors import FleetExecutor, JobFailure, guarded
+from erl_audit.summary import LogSummary
+
+T = TypeVar("T")
+S = TypeVar("S")
+
+#: sidecar written next to each log's audit.json: what the fleet runner needs to skip it
+JOB_FILE = "job.json"
+
+STAGING_DIR = ".staging"
+
+
+def input_sha256(path: Path | str) -> str:
+    """sha256 of a log's bytes: of the file, or for a folder (a CSV log) of every regular
+    file below it, as ``relpath\\0size\\0bytes`` in path order. For an MCAP file this is the
+    ``input.sha256`` the reader puts into the manifest."""
+    p = Path(path)
+    digest = hashlib.sha256()
+    if p.is_file():
+        with p.open("rb") as fh:
+            while block := fh.read(1 << 20):
+                digest.update(block)
+        return digest.hexdigest()
+    files = sorted(
+        (q for q in p.rglob("*") if q.is_file()), key=lambda q: q.relative_to(p).as_posix()
+    )
+    for q in files:
+        data = q.read_bytes()
+        digest.update(f"{q.relative_to(p).as_posix()}\0{len(data)}\0".encode())
+        digest.update(data)
+    return digest.hexdigest()
+
+
+@dataclass(frozen=True)
+class FleetTask:
+    """One log of a fleet run, as sent to a worker (absolute paths: a cluster shares them)."""
+
+    path: Path
+    #: where a fresh audit writes its outputs (moved into place by the driver)
+    staging: Path
+    #: the output folder a previous run wrote for this source, if any
+    previous: Path | None = None
+
+
+def read_json(path: Path) -> dict[str, Any] | None:
+    try:
+        with path.open(encoding="utf-8") as fh:
+            data = json.load(fh)
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def write_job_file(folder: Path, record: Mapping[str, Any]) -> None:
+    text = json.dumps(record, indent=2, sort_keys=True) + "\n"
+    (folder / JOB_FILE).write_text(text, encoding="utf-8")
+
+
+def _owner(folder: Path) -> str | None:
+    """The source a previous run's output folder belongs to (from job.json, else audit.json)."""
+    job = read_json(folder / JOB_FILE)
+    if job is not None and isinstance(job.get("source"), str):
+        return str(job["source"])
+    aud = read_json(folder / "audit.json")
+    if aud is not None:
+        try:
+            return str(aud["manifest"]["input"]["path"])
+        except (KeyError, TypeError):
+            return None
+    return None
+
+
+def previous_outputs(out: Path) -> dict[str, Path]:
+    """source path -> output folder, for every log folder a previous run left in ``out``."""
+    found: dict[str, Path] = {}
+    if not out.is_dir():
+        return found
+    for sub in sorted(out.iterdir()):
+        if sub.is_dir() and not sub.name.startswith(".") and (sub / "audit.json").is_file():
+            src = _owner(sub)
+            if src is not None:
+                found.setdefault(src, sub)
+    return found
+
+
+def plan_tasks(paths: Sequence[Path], out: Path) -> list[FleetTask]:
+    """Tasks for ``paths`` (made absolute) with staging folders under ``out/.staging`` and the
+    previous output folder of each source."""
+    prev = previous_outputs(out)
+    staging = out.resolve() / STAGING_DIR
+    if staging.exists():
+        shutil.rmtree(staging)
+    tasks = []
+    for i, p in enumerate(paths):
+        ap = Path(os.path.abspath(p))
+        tasks.append(FleetTask(ap, staging / f"{i:06d}", prev.get(str(ap))))
+    return tasks
+
+
+def _rel_tag(path: Path, root: Path | None) -> str:
+    from erl_audit.output import safe_id
+
+    try:
+        rel = path.relative_to(root) if root is not None else Path(path.name)
+    except ValueError:
+        rel = Path(path.name)
+    return safe_id(rel.as_posix().replace("/", "_"))
+
+
+def assign_folders(rows: Sequence[LogSummary], out: Path, root: Path | None) -> list[LogSummary]:
+    """Give every audited log a unique output folder under ``out`` and move fresh outputs
+    there from staging.
+
+    The folder is the sanitized log id. When several sources of this run share a log id,
+    the first in path order keeps it and the others get ``<log_id>__<path relative to the
+    fleet root>`` (then a short hash of the path, should that still collide). A folder that
+    a previous run wrote for another source, not part of this run, is never overwritten.
+    """
+    from erl_audit.output import safe_id
+
+    out = out.resolve()
+    claimed: dict[str, str] = {}
+    result: list[LogSummary] = []
+    for r in sorted(rows, key=lambda r: r.path):
+        if r.error:
+            result.append(r)
+            continue
+        base = safe_id(r.log_id)
+        tag = _rel_tag(Path(r.path), root)
+        digest = hashlib.sha256(r.path.encode()).hexdigest()[:8]
+        for name in (base, f"{base}__{tag}"[:120], f"{base}__{digest}"):
+            if name in claimed:
+                continue
+            target = out / name
+            owner = _owner(target) if target.exists() else None
+            if target.exists() and owner is not None and owner != r.path:
+                continue
+            break
+        claimed[name] = r.path
+        result.append(replace(r, key=name, out_dir=str(out / name)))
+    # move into place (fresh outputs from staging; a skipped log's folder if its name changed)
+    by_path = {r.path: r for r in result}
+    for r in rows:
+        new = by_path[r.path]
+        if r.error or Path(r.out_dir) == Path(new.out_dir):
+            continue
+        target = Path(new.out_dir)
+        if target.exists():
+            shutil.rmtree(target)
+        shutil.move(r.out_dir, target)
+    staging = out / STAGING_DIR
+    if staging.exists():
+        shutil.rmtree(staging, ignore_errors=True)
+    order = {r.path: i for i, r in enumerate(rows)}
+    return sorted(result, key=lambda r: order[r.path])
+
+
+@dataclass
+class FleetStats:
+    failed: int = 0
+    internal: int = 0
+    tracebacks: list[str] = field(default_factory=list)
+
+
+def run_fleet(
+    items: Sequence[T],
+    job: Callable[[T], S],
+    executor: FleetExecutor,
+    on_error: Callable[[T, JobFailure], S],
+    *,
+    progress: bool = True,
+    desc: str = "auditing",
+    stats: FleetStats | None = None,
+) -> list[S]:
+    """``job`` over ``items`` on ``executor``; results in the order of ``items``. A job that
+    fails (or whose worker dies) gives ``on_error(item, failure)`` instead."""
+    from tqdm import tqdm
+
+    st = stats if stats is not None else FleetStats()
+    handles = [executor.submit(guarded, job, item) for item in items]
+    index = {id(h): i for i, h in enumerate(handles)}
+    results: list[S | None] = [None] * len(items)
+    bar = tqdm(total=len(items), desc=desc, unit="log", file=sys.stderr, disable=not progress)
+    try:
+        for h in executor.as_completed(handles):
+            i = index[id(h)]
+            try:
+                value: S | JobFailure = h.result()
+            except Exception as err:  # the worker died, or the cluster lost it
+                value = JobFailure(f"worker failed ({type(err).__name__}: {err})", "internal")
+            if isinstance(value, JobFailure):
+                st.failed += 1
+                if value.kind == "internal":
+                    st.internal += 1
+                    if value.detail:
+                        st.tracebacks.append(value.detail)
+                value = on_error(items[i], value)
+            results[i] = value
+            bar.update(1)
+    finally:
+        bar.close()
+    return [r for r in results if r is not None]

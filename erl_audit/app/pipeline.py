@@ -1,0 +1,214 @@
+"""The one-log pipeline: read a log, audit it, write every output — or skip it when its
+outputs are current (same input bytes, mapping, route, configuration and tool version).
+
+This is the unit of work of a fleet run (:func:`process_log`), and the only place where
+readers, the core and reports meet for one log.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from erl_audit.errors import UsageError
+from erl_audit.summary import LogSummary
+
+
+@dataclass(frozen=True)
+class AuditOptions:
+    """What ``erl-audit audit`` was asked to do (the Namespace stops at the CLI boundary)."""
+
+    paths: tuple[Path, ...]
+    out: Path
+    config_path: Path | None = None
+    mapping: Path | None = None
+    route: Path | None = None
+    html: bool = True
+    rrd: bool = True
+    fail_on: str = "critical"
+    jobs: int = 0
+    engine: str = "local"
+    scheduler: str | None = None
+    force: bool = False
+    connect: str | None = None
+    overrides: tuple[tuple[str, Any], ...] = field(default=())
+
+
+def load_config(path: Path | None) -> Any:
+    from erl_audit.config import AuditConfig
+
+    return AuditConfig() if path is None else AuditConfig.from_toml(path)
+
+
+def open_log(path: Path, mapping: Path | None = None, route: Path | None = None) -> Any:
+    """Read one log; the --mapping TOML and --route GeoJSON files are loaded here first."""
+    import readers
+    from readers.mapping import load_mapping
+    from readers.routes import load_route
+
+    kwargs: dict[str, Any] = {}
+    if mapping is not None:
+        kwargs["mapping"] = load_mapping(mapping)
+    if route is not None:
+        kwargs["route"] = load_route(route)
+    return readers.open_log(path, **kwargs)
+
+
+def find_logs(paths: Sequence[Path]) -> list[Path]:
+    import readers
+
+    out: list[Path] = []
+    for p in paths:
+        if p.is_dir() and readers.reader_for(p) is None:
+            found = readers.find_logs(p)
+            if not found:
+                raise UsageError(
+                    f"Found no drive logs (.mcap files or CSV log folders) under {str(p)!r}."
+                )
+            out.extend(found)
+        elif not p.exists():
+            raise UsageError(f"No such file or folder: {str(p)!r}.")
+        else:
+            out.append(p)
+    return out
+
+
+def summarize(result: Any, path: Path, out_dir: Path) -> LogSummary:
+    """The fleet summary of one audit, built from its ``audit.json`` dictionary (a skipped
+    log's summary is built the same way from the file, so both are identical)."""
+    from erl_audit.output import result_dict
+    from erl_audit.summary import summarize_audit
+
+    return summarize_audit(result_dict(result), path=path, out_dir=out_dir)
+
+
+#: every output file a log folder can hold
+_OUTPUT_NAMES = ("audit.json", "timeline.parquet", "report.html", "audit.rrd")
+
+
+def _wanted_outputs(opts: AuditOptions) -> tuple[str, ...]:
+    return tuple(
+        n
+        for n in _OUTPUT_NAMES
+        if (n != "report.html" or opts.html) and (n != "audit.rrd" or opts.rrd)
+    )
+
+
+def _file_sha(
+    path: Path | None, fingerprint_above: int = 512 << 20, mapping: Path | None = None
+) -> str | None:
+    """What identifies an input's bytes for "skip unchanged logs": the sha256 of the file
+    (or folder); for a file above ``fingerprint_above`` bytes, the reader's fingerprint
+    (``readers._mcap_io.file_fingerprint`` with the log's ``mapping``: an MCAP whose chunks
+    of unneeded topics are not read is not read whole; any other file gets its sha256)."""
+    from erl_audit.app.fleet import input_sha256
+
+    if path is None or not path.exists():
+        return None
+    if path.is_file() and path.stat().st_size > fingerprint_above:
+        from readers._mcap_io import file_fingerprint
+
+        return file_fingerprint(path, mapping=mapping)
+    return input_sha256(path)
+
+
+def _current_audit(
+    folder: Path, job_key: dict[str, Any], config: dict[str, Any], wanted: Sequence[str]
+) -> dict[str, Any] | None:
+    """The previous audit.json in ``folder`` when it is current: same input bytes, mapping
+    and route (job.json), same configuration and tool version (the audit.json manifest) and
+    every wanted output present; else None."""
+    from erl_audit import __version__
+    from erl_audit.app.fleet import JOB_FILE, read_json
+
+    job = read_json(folder / JOB_FILE)
+    aud = read_json(folder / "audit.json")
+    if job is None or aud is None or any(job.get(k) != v for k, v in job_key.items()):
+        return None
+    man = aud.get("manifest")
+    if not isinstance(man, dict) or man.get("config") != config:
+        return None
+    if man.get("tool_version") != __version__:
+        return None
+    if any(not (folder / n).is_file() for n in wanted):
+        return None
+    return aud
+
+
+def process_log(task: Any, opts: AuditOptions) -> LogSummary:
+    """Read, audit and write every output of one log (the unit of work of a fleet run).
+
+    ``task`` is an :class:`erl_audit.app.fleet.FleetTask`: fresh outputs go to its staging
+    folder (the driver moves them into place); when ``task.previous`` holds a current audit
+    of the same input and config, nothing is redone (unless ``--force``).
+    """
+    import json
+    import time
+
+    from erl_audit import __version__
+    from erl_audit.app.fleet import write_job_file
+    from erl_audit.engine import audit
+    from erl_audit.output import result_dict, write_core_outputs
+    from erl_audit.summary import config_sha256, summarize_audit
+
+    t0 = time.perf_counter()
+    path = Path(task.path)
+    config = load_config(opts.config_path)
+    cfg_dict: dict[str, Any] = json.loads(json.dumps(config.to_dict()))
+    wanted = _wanted_outputs(opts)
+    if not path.exists():
+        from erl_audit.errors import InputError
+
+        raise InputError(f"Log {str(path)!r} does not exist.")
+    job_key: dict[str, Any] = {
+        "source": str(path),
+        "input_sha256": _file_sha(path, mapping=opts.mapping),
+        "mapping_sha256": _file_sha(opts.mapping),
+        "route_sha256": _file_sha(opts.route),
+    }
+    if task.previous is not None and not opts.force:
+        prev = Path(task.previous)
+        aud = _current_audit(prev, job_key, cfg_dict, wanted)
+        if aud is not None:
+            present = tuple(n for n in _OUTPUT_NAMES if (prev / n).is_file())
+            return summarize_audit(
+                aud,
+                path=path,
+                out_dir=prev,
+                status="skipped",
+                outputs=present,
+                job_s=time.perf_counter() - t0,
+            )
+    log = open_log(path, opts.mapping, opts.route)
+    result = audit(log, config)
+    folder = write_core_outputs(result, task.staging)
+    if opts.html:
+        from reports.html import write_report
+
+        write_report(result, folder / "report.html")
+    if opts.rrd:
+        from reports.rerun_log import write_rrd
+
+        write_rrd(result, folder / "audit.rrd")
+    if opts.connect:
+        from reports.rerun_log import stream_to
+
+        stream_to(result, opts.connect)
+    write_job_file(
+        folder,
+        {
+            **job_key,
+            "tool_version": __version__,
+            "config_sha256": config_sha256(cfg_dict),
+            "outputs": list(wanted),
+        },
+    )
+    return summarize_audit(
+        result_dict(result),
+        path=path,
+        out_dir=folder,
+        outputs=wanted,
+        job_s=time.perf_counter() - t0,
+    )
