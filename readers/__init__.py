@@ -9,7 +9,7 @@ later, more specific reader (a foreign CSV layout, say) is preferred to a generi
 
 Extending: a module in this package registers itself at import, with
 :func:`register_reader` (a new kind of file or folder) or
-``readers._mcap_io.register_decoder_factory`` (a new MCAP message encoding: ROS 2,
+``readers.plugin.register_decoder_factory`` (a new MCAP message encoding: ROS 2,
 foxglove, ODE SPaT; the one MCAP reader then decodes it). :func:`open_log` and
 :func:`find_logs` import every public module of the package once, on first use.
 
@@ -27,7 +27,7 @@ from typing import Any
 
 from erl_audit.errors import InputError
 from erl_audit.model import DriveLog
-from readers import foreign_csv, mapping, native_csv, native_mcap, routes
+from readers import foreign_csv, mapping, mcap_reader, native_csv, native_mcap, routes
 
 __all__ = [
     "READERS",
@@ -188,7 +188,7 @@ def describe(
     return _describe.describe(path, mapping=mapping, template=template)
 
 
-register_reader(".mcap", mapping.read_mcap_log)
+register_reader(".mcap", mcap_reader.read_mcap_log)
 register_reader("csv-dir", native_csv.read_csv, detect=native_csv.is_csv_log)
 register_reader("foreign-csv", foreign_csv.read_foreign_csv, detect=foreign_csv.is_foreign_csv_log)
 register_reader(".csv", foreign_csv.read_foreign_csv)

@@ -52,14 +52,11 @@ per cent of the read time on JSON logs; they are always on for the chunks that a
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import mmap
 import os
-import struct
-import threading
 import zlib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -70,142 +67,61 @@ import zstandard
 
 from erl_audit.errors import InputError
 from erl_audit.model import CHANNELS, NO_TIME, QualityIssue
-
-MAGIC = b"\x89MCAP0\r\n"
-
-OP_HEADER = 0x01
-OP_FOOTER = 0x02
-OP_SCHEMA = 0x03
-OP_CHANNEL = 0x04
-OP_MESSAGE = 0x05
-OP_CHUNK = 0x06
-OP_MESSAGE_INDEX = 0x07
-OP_CHUNK_INDEX = 0x08
-OP_ATTACHMENT = 0x09
-OP_ATTACHMENT_INDEX = 0x0A
-OP_STATISTICS = 0x0B
-OP_METADATA = 0x0C
-OP_METADATA_INDEX = 0x0D
-OP_SUMMARY_OFFSET = 0x0E
-OP_DATA_END = 0x0F
-_KNOWN_OPS = frozenset(range(0x01, 0x10))
-
-_REC = struct.Struct("<BQ")  # opcode, record length
-_MSG_FULL = struct.Struct("<BQH4xQ")  # opcode, length, channel id, (sequence), log time
-_MSG = struct.Struct("<H4xQ")
-_U16 = struct.Struct("<H")
-_U32 = struct.Struct("<I")
-_U64 = struct.Struct("<Q")
-_CHUNK_HEAD = struct.Struct("<QQQI")  # start, end, uncompressed size, uncompressed crc
-_STATS = struct.Struct("<QHIIIIQQ")
-_CHAN_COUNT = struct.Struct("<HQ")
-_FOOTER = struct.Struct("<BQQQI")  # opcode, length, summary start, summary offset start, crc
-_CHUNK_INDEX = struct.Struct("<QQQQ")  # message start/end time, chunk offset, chunk length
-_DATA_END_LEN = 13  # a DataEnd record: opcode, length, data-section crc
-_MESSAGE_INDEX_HEAD = 15  # a MessageIndex record without entries; each entry is 16 bytes
+from readers._mcap_format import (
+    _CATCH,
+    _CHUNK_HEAD,
+    _KNOWN_OPS,
+    _MSG,
+    _MSG_FULL,
+    _REC,
+    _STATS,
+    _U32,
+    _U64,
+    MAGIC,
+    OP_CHANNEL,
+    OP_CHUNK,
+    OP_DATA_END,
+    OP_FOOTER,
+    OP_HEADER,
+    OP_MESSAGE,
+    OP_MESSAGE_INDEX,
+    OP_METADATA,
+    OP_SCHEMA,
+    OP_STATISTICS,
+    _advise,
+    _Damage,
+    _data_end,
+    _Framing,
+    _IndexedChunk,
+    _parse_channel,
+    _parse_schema,
+    _read_map,
+    _read_str,
+    _read_summary,
+    _Summary,
+)
+from readers._mcap_hash import BACKGROUND_HASH_MIN, _fingerprint, _Hashes, _read_ranges, _sha256
+from readers.plugin import (
+    DECODE_ERRORS,
+    DECODER_FACTORIES,
+    I64,
+    SKIPPED_KEY,
+    ChannelDecoder,
+    Columns,
+    DecoderFactory,
+    McapChannel,
+    McapSchema,
+)
 
 #: Messages held per channel before they are decoded into columns (bounds memory).
 BATCH = 65_536
+
 #: Largest chunk this reader will decompress (a garbage size must not allocate gigabytes).
 MAX_CHUNK_BYTES = 1 << 31
 _INT64_MAX = int(np.iinfo(np.int64).max)
-#: What ``meta.extra["input_hash"]`` says when the input hash is a fingerprint.
-FINGERPRINT_NOTE = "fingerprint (chunks of unneeded topics not read)"
-#: Files at least this large hash in background threads while the scan runs.
-BACKGROUND_HASH_MIN = 32 << 20
-_HASH_BLOCK = 64 << 20
+
 #: How far ahead of the scan the kernel is asked to read when chunks are skipped.
 _PREFETCH = 16 << 20
-
-#: What a damaged byte can raise while parsing or decompressing; caught per record/chunk.
-_DAMAGE: tuple[type[BaseException], ...] = (
-    struct.error,
-    ValueError,
-    IndexError,
-    OverflowError,
-    MemoryError,
-    RuntimeError,  # lz4.frame errors
-    zstandard.ZstdError,
-)
-#: What a decoder may raise on a payload it cannot read (the batch is then retried per message).
-DECODE_ERRORS: tuple[type[BaseException], ...] = (
-    ValueError,
-    TypeError,
-    KeyError,
-    IndexError,
-    AttributeError,
-    OverflowError,
-    struct.error,
-)
-
-Columns = dict[str, npt.NDArray[Any]]
-I64 = npt.NDArray[np.int64]
-
-#: A batch decoder that drops messages it cannot read returns, under this key, a
-#: one-element int64 array with how many it dropped (the engine counts them as
-#: undecodable, like messages whose decode raised).
-SKIPPED_KEY = "__skipped__"
-
-
-@dataclass(frozen=True)
-class McapSchema:
-    id: int
-    name: str
-    encoding: str
-    data: bytes
-
-
-@dataclass(frozen=True)
-class McapChannel:
-    """An MCAP channel as a decoder factory sees it."""
-
-    id: int
-    topic: str
-    message_encoding: str
-    metadata: Mapping[str, str]
-    schema: McapSchema | None
-
-
-#: Batch decode: the raw payloads of one MCAP channel and their log times (int64 ns) ->
-#: columns of one DriveLog channel, ``t_ns`` included (one row per message, or several:
-#: SPaT explodes its movements). Raise one of :data:`DECODE_ERRORS` on a bad payload.
-BatchDecode = Callable[[list[bytes], I64], Columns]
-
-
-@dataclass(frozen=True)
-class ChannelDecoder:
-    """What a factory returns for a channel it can read."""
-
-    channel: str  # the DriveLog channel (a key of erl_audit.model.CHANNELS)
-    decode: BatchDecode
-    name: str = ""  # e.g. "erl_audit json", for the manifest
-
-
-DecoderFactory = Callable[[McapChannel], ChannelDecoder | None]
-
-#: Factories asked in order; the first that returns a decoder wins.
-DECODER_FACTORIES: list[DecoderFactory] = []
-
-
-def register_decoder_factory(factory: DecoderFactory, *, first: bool = False) -> None:
-    """Add a factory (ROS 2, foxglove, ODE SPaT...) to every MCAP read; idempotent."""
-    if factory in DECODER_FACTORIES:
-        return
-    if first:
-        DECODER_FACTORIES.insert(0, factory)
-    else:
-        DECODER_FACTORIES.append(factory)
-
-
-class _Damage(Exception):
-    """A structural problem found while parsing (kept inside this module)."""
-
-
-_CATCH: tuple[type[BaseException], ...] = (*_DAMAGE, _Damage)
-
-
-class _Framing(Exception):
-    """The record boundaries cannot be trusted from here on: resynchronise."""
 
 
 @dataclass
@@ -235,193 +151,6 @@ class McapContent:
     library: str = ""
     decoders: dict[str, str] = field(default_factory=dict)
     fingerprint: str = ""  # "sha256:<hex>" when chunks were not read (module docstring)
-
-
-def _read_str(buf: bytes | memoryview, p: int) -> tuple[str, int]:
-    (n,) = _U32.unpack_from(buf, p)
-    p += 4
-    raw = bytes(buf[p : p + n])
-    if len(raw) != n:
-        raise _Damage("a string runs past the end of its record")
-    return raw.decode("utf-8"), p + n
-
-
-def _read_map(buf: bytes | memoryview, p: int) -> tuple[dict[str, str], int]:
-    (n,) = _U32.unpack_from(buf, p)
-    p += 4
-    end = p + n
-    if end > len(buf):
-        raise _Damage("a map runs past the end of its record")
-    out: dict[str, str] = {}
-    while p < end:
-        k, p = _read_str(buf, p)
-        v, p = _read_str(buf, p)
-        out[k] = v
-    return out, end
-
-
-def _parse_schema(body: bytes | memoryview) -> McapSchema:
-    (sid,) = _U16.unpack_from(body, 0)
-    name, p = _read_str(body, 2)
-    enc, p = _read_str(body, p)
-    (n,) = _U32.unpack_from(body, p)
-    data = bytes(body[p + 4 : p + 4 + n])
-    if len(data) != n:
-        raise _Damage("a schema runs past the end of its record")
-    return McapSchema(sid, name, enc, data)
-
-
-def _parse_channel(body: bytes | memoryview) -> tuple[int, int, str, str, dict[str, str]]:
-    """(channel id, schema id, topic, message encoding, metadata) of a Channel record."""
-    (cid, sid) = struct.unpack_from("<HH", body, 0)
-    topic, p = _read_str(body, 4)
-    enc, p = _read_str(body, p)
-    meta, _ = _read_map(body, p)
-    return cid, sid, topic, enc, meta
-
-
-# ---------------------------------------------------------------------- the summary
-
-
-@dataclass(frozen=True)
-class _IndexedChunk:
-    """A chunk as the summary's ChunkIndex describes it."""
-
-    start: int
-    length: int  # of the whole Chunk record
-    t_start: int
-    t_end: int
-    #: messages per channel id, from the lengths of the chunk's MessageIndex records;
-    #: None when the index does not give them (such a chunk is always read)
-    counts: dict[int, int] | None
-    index_end: int  # where the chunk's MessageIndex records end
-
-    @property
-    def end(self) -> int:
-        return self.start + self.length
-
-
-@dataclass(frozen=True)
-class _Summary:
-    channels: dict[int, McapChannel]
-    chunks: list[_IndexedChunk]
-    channel_counts: dict[int, int] | None  # Statistics.channel_message_counts
-    crc_checked: bool  # the summary passed its CRC (False: it has none)
-
-
-def _index_counts(first: int, total: int, offsets: dict[int, int]) -> dict[int, int] | None:
-    """Messages per channel of a chunk, from where its MessageIndex records lie: they follow
-    the chunk back to back, ``total`` bytes from ``first``, each 15 + 16 × n bytes."""
-    if not offsets:
-        return None  # the chunk's channels are unknown
-    order = sorted(offsets.items(), key=lambda kv: kv[1])
-    if order[0][1] != first:
-        return None
-    out: dict[int, int] = {}
-    for i, (cid, at) in enumerate(order):
-        nxt = order[i + 1][1] if i + 1 < len(order) else first + total
-        n, rest = divmod(nxt - at - _MESSAGE_INDEX_HEAD, 16)
-        if n < 0 or rest:
-            return None
-        out[cid] = n
-    return out
-
-
-def _parse_chunk_index(body: memoryview) -> _IndexedChunk:
-    t0, t1, start, length = _CHUNK_INDEX.unpack_from(body, 0)
-    (nbytes,) = _U32.unpack_from(body, 32)
-    p, end = 36, 36 + nbytes
-    if end + 8 > len(body) or nbytes % _CHAN_COUNT.size:
-        raise _Damage("a chunk index is corrupt")
-    offsets: dict[int, int] = {}
-    while p < end:
-        cid, at = _CHAN_COUNT.unpack_from(body, p)
-        offsets[cid] = at
-        p += _CHAN_COUNT.size
-    (index_len,) = _U64.unpack_from(body, end)
-    counts = _index_counts(start + length, index_len, offsets)
-    return _IndexedChunk(start, length, t0, t1, counts, start + length + index_len)
-
-
-def _parse_channel_counts(body: memoryview) -> dict[int, int]:
-    (nbytes,) = _U32.unpack_from(body, _STATS.size)
-    p, end = _STATS.size + 4, _STATS.size + 4 + nbytes
-    if end > len(body) or nbytes % _CHAN_COUNT.size:
-        raise _Damage("the statistics are corrupt")
-    out: dict[int, int] = {}
-    while p < end:
-        cid, n = _CHAN_COUNT.unpack_from(body, p)
-        out[cid] = n
-        p += _CHAN_COUNT.size
-    return out
-
-
-def _footer(mm: mmap.mmap | bytes) -> tuple[int, int, int] | None:
-    """(footer offset, summary start, summary crc) when the file ends in a footer."""
-    size = len(mm)
-    at = size - 8 - _FOOTER.size
-    if at < 8 or mm[size - 8 :] != MAGIC:
-        return None
-    op, length, start, _, crc = _FOOTER.unpack_from(mm, at)
-    if op != OP_FOOTER or length != _FOOTER.size - 9 or start > at or 0 < start < 8:
-        return None
-    return at, start, crc
-
-
-def _data_end(mm: mmap.mmap | bytes) -> tuple[int, int] | None:
-    """(offset, crc) of the DataEnd record when it sits where the footer says it must."""
-    foot = _footer(mm)
-    if foot is None:
-        return None
-    at = (foot[1] or foot[0]) - _DATA_END_LEN
-    if at < 8 or _REC.unpack_from(mm, at) != (OP_DATA_END, 4):
-        return None
-    return at, int(_U32.unpack_from(mm, at + 9)[0])
-
-
-def _read_summary(mm: mmap.mmap | bytes) -> _Summary | None:
-    """The summary's channels, chunk indexes and message counts; None when the file has no
-    summary, or it fails its CRC or does not parse (the file is then scanned whole)."""
-    foot = _footer(mm)
-    if foot is None or foot[1] == 0:
-        return None
-    at, start, crc = foot
-    _advise(mm, mmap.MADV_WILLNEED, start, len(mm) - start)
-    schemas: dict[int, McapSchema] = {}
-    raw: list[tuple[int, int, str, str, dict[str, str]]] = []
-    chunks: list[_IndexedChunk] = []
-    counts: dict[int, int] | None = None
-    with memoryview(mm) as whole, whole[start:at] as summary:
-        if crc != 0:
-            with whole[start : len(mm) - 12] as covered:
-                if zlib.crc32(covered) != crc:
-                    return None
-        p, n = 0, len(summary)
-        try:
-            while p < n:
-                op, length = _REC.unpack_from(summary, p)
-                end = p + 9 + length
-                if end > n:
-                    return None
-                with summary[p + 9 : end] as body:
-                    if op == OP_SCHEMA:
-                        schema = _parse_schema(body)
-                        schemas.setdefault(schema.id, schema)
-                    elif op == OP_CHANNEL:
-                        raw.append(_parse_channel(body))
-                    elif op == OP_CHUNK_INDEX:
-                        chunks.append(_parse_chunk_index(body))
-                    elif op == OP_STATISTICS:
-                        counts = _parse_channel_counts(body)
-                p = end
-        except _CATCH:
-            return None
-    channels: dict[int, McapChannel] = {}
-    for cid, sid, topic, enc, meta in raw:
-        if cid not in channels and (sid == 0 or sid in schemas):
-            channels[cid] = McapChannel(cid, topic, enc, meta, schemas.get(sid))
-    chunks.sort(key=lambda c: c.start)
-    return _Summary(channels, chunks, counts, crc != 0)
 
 
 @dataclass(frozen=True)
@@ -493,108 +222,6 @@ def _make_plan(
         pos = max(c.end, resume.get(c.start, c.end))
         ends[c.start] = c.end
     return _Plan(unneeded, resume, ends, unread)
-
-
-def _read_ranges(size: int, unread: list[tuple[int, int]]) -> list[tuple[int, int]]:
-    """The byte ranges of the file outside ``unread`` (sorted, disjoint), in file order."""
-    out: list[tuple[int, int]] = []
-    pos = 0
-    for a, b in unread:
-        if a > pos:
-            out.append((pos, a))
-        pos = max(pos, b)
-    if pos < size:
-        out.append((pos, size))
-    return out
-
-
-def _fingerprint(mm: mmap.mmap | bytes, unread: list[tuple[int, int]]) -> str:
-    """``sha256:<hex>`` of the file size in decimal and a newline, then every byte of the
-    file outside the ``unread`` ranges, in file order."""
-    digest = hashlib.sha256(b"%d\n" % len(mm))
-    with memoryview(mm) as whole:
-        for a, b in _read_ranges(len(mm), unread):
-            with whole[a:b] as part:
-                digest.update(part)
-    return "sha256:" + digest.hexdigest()
-
-
-def _advise(mm: mmap.mmap | bytes, option: int, start: int = 0, length: int | None = None) -> None:
-    """``mm.madvise`` where it exists (Linux; a hint, so failures are ignored)."""
-    if not isinstance(mm, mmap.mmap) or not hasattr(mm, "madvise"):
-        return
-    size = len(mm)
-    if start >= size:
-        return
-    a = start - start % mmap.PAGESIZE
-    stop = size if length is None else min(size, start + length)
-    with contextlib.suppress(OSError, ValueError):
-        mm.madvise(option, a, stop - a)
-
-
-class _Hashes:
-    """The whole file's sha256 and its data-section CRC, computed by background threads
-    while the scan runs (hashlib and zlib release the GIL on large buffers)."""
-
-    def __init__(self, mm: mmap.mmap | bytes, crc_end: int | None) -> None:
-        self.mm = mm
-        self.crc_end = crc_end
-        self._stop = threading.Event()
-        self._sha = ""
-        self._crc: int | None = None
-        self._sha_thread = threading.Thread(target=self._run_sha, name="mcap-sha256", daemon=True)
-        self._crc_thread = threading.Thread(target=self._run_crc, name="mcap-crc", daemon=True)
-        self._sha_thread.start()
-        if crc_end is not None:
-            self._crc_thread.start()
-
-    def _blocks(self, end: int, update: Callable[[memoryview], None]) -> bool:
-        with memoryview(self.mm) as whole:
-            for a in range(0, end, _HASH_BLOCK):
-                if self._stop.is_set():
-                    return False
-                with whole[a : min(a + _HASH_BLOCK, end)] as part:
-                    update(part)
-        return True
-
-    def _run_sha(self) -> None:
-        digest = hashlib.sha256()
-        try:
-            if self._blocks(len(self.mm), digest.update):
-                self._sha = digest.hexdigest()
-        except (OSError, ValueError, MemoryError):
-            pass  # sha() then hashes in the caller's thread (and raises there)
-
-    def _run_crc(self) -> None:
-        crc = 0
-
-        def update(part: memoryview) -> None:
-            nonlocal crc
-            crc = zlib.crc32(part, crc)
-
-        try:
-            if self.crc_end is not None and self._blocks(self.crc_end, update):
-                self._crc = crc
-        except (OSError, ValueError, MemoryError):
-            pass
-
-    def crc(self, end: int) -> int | None:
-        """The CRC32 of the file's first ``end`` bytes, when that is what the thread hashed."""
-        if end != self.crc_end:
-            return None
-        self._crc_thread.join()
-        return self._crc
-
-    def sha(self) -> str:
-        self._sha_thread.join()
-        return self._sha or _sha256(self.mm)
-
-    def close(self) -> None:
-        """Stop (if still running) and wait: the map must not close under a thread."""
-        self._stop.set()
-        self._sha_thread.join()
-        if self._crc_thread.is_alive():
-            self._crc_thread.join()
 
 
 def _fill(kind: str, n: int) -> npt.NDArray[Any]:
@@ -1087,15 +714,10 @@ class _Scan:
                         severity="minor",
                     )
                 )
-        # footer, indexes, attachments, summary offsets: nothing to read for the audit
 
 
 class _NotMcap(Exception):
     pass
-
-
-def _sha256(mm: mmap.mmap | bytes) -> str:
-    return hashlib.sha256(mm).hexdigest()
 
 
 def read_mcap_content(

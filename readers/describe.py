@@ -21,7 +21,7 @@ from erl_audit.errors import InputError
 from erl_audit.model import CHANNELS
 from readers import _mcap_io
 from readers import mapping as mp
-from readers._mcap_io import I64, ChannelDecoder, Columns, McapChannel
+from readers.plugin import I64, ChannelDecoder, Columns, McapChannel
 
 __all__ = ["TopicInfo", "describe", "mcap_topics"]
 

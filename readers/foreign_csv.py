@@ -30,7 +30,8 @@ from erl_audit.errors import InputError
 from erl_audit.model import CHANNELS, DriveLog, LogMeta, QualityIssue, Route
 from readers import mapping as mp
 from readers import ode_spat, routes
-from readers._mcap_io import Columns
+from readers.frame import finish_channels
+from readers.plugin import Columns
 
 __all__ = ["MAPPING_FILE", "is_foreign_csv_log", "parse_times", "read_foreign_csv"]
 
@@ -255,7 +256,7 @@ def read_foreign_csv(
         quality += issues
         extra["spat_source"] = facts
         used.append(spat_file)
-    cols, origin, more, q2 = mp.finish_channels(channels, route=rt, mapping=lmap)
+    cols, origin, more, q2 = finish_channels(channels, route=rt, mapping=lmap)
     extra.update(more)
     if lmap.source:
         extra["mapping"] = lmap.source

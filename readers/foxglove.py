@@ -20,9 +20,9 @@ from typing import Any
 import numpy as np
 import orjson
 
-from readers import _mcap_io
-from readers._mcap_io import I64, ChannelDecoder, Columns, McapChannel
+from readers import plugin
 from readers._native import get_path
+from readers.plugin import I64, ChannelDecoder, Columns, McapChannel
 from readers.ros2 import is_truth_topic
 
 __all__ = ["foxglove_factory", "location_fix_columns", "pose_columns"]
@@ -236,4 +236,4 @@ def foxglove_factory(channel: McapChannel) -> ChannelDecoder | None:
     return None
 
 
-_mcap_io.register_decoder_factory(foxglove_factory)
+plugin.register_decoder_factory(foxglove_factory)

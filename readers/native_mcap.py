@@ -28,8 +28,7 @@ import numpy as np
 import orjson
 
 from erl_audit.model import CHANNELS, ChannelSpec, DriveLog, LogMeta, Route
-from readers import _mcap_io, _native
-from readers._mcap_io import I64, ChannelDecoder, Columns, DecoderFactory, McapChannel
+from readers import _mcap_hash, _mcap_io, _native, plugin
 from readers._native import (
     DEFAULT_TOPICS,
     FORMAT_VERSION,
@@ -44,6 +43,7 @@ from readers._native import (
     schema_name,
     strings_to_record,
 )
+from readers.plugin import I64, ChannelDecoder, Columns, DecoderFactory, McapChannel
 
 __all__ = ["DEFAULT_TOPICS", "native_factory", "read_mcap", "schema_name", "write_mcap"]
 
@@ -219,7 +219,7 @@ def native_factory(channel: McapChannel) -> ChannelDecoder | None:
     return None if name is None else _DECODERS[name]
 
 
-_mcap_io.register_decoder_factory(native_factory)
+plugin.register_decoder_factory(native_factory)
 
 
 def read_mcap(
@@ -250,7 +250,7 @@ def read_mcap(
         extra["undecoded_topics"] = content.undecoded
     if content.fingerprint:
         extra["input_fingerprint"] = content.fingerprint
-        extra["input_hash"] = _mcap_io.FINGERPRINT_NOTE
+        extra["input_hash"] = _mcap_hash.FINGERPRINT_NOTE
     if content.quality and any(q.kind == "corruption" for q in content.quality):
         extra["salvage"] = content.salvage
     meta = LogMeta(

@@ -48,9 +48,9 @@ import orjson
 
 from erl_audit.errors import InputError
 from erl_audit.model import NO_TIME, QualityIssue
-from readers import _mcap_io
-from readers._mcap_io import I64, SKIPPED_KEY, ChannelDecoder, Columns, McapChannel
+from readers import plugin
 from readers._native import get_path
+from readers.plugin import I64, SKIPPED_KEY, ChannelDecoder, Columns, McapChannel
 
 __all__ = [
     "PHASES",
@@ -266,7 +266,7 @@ def ode_spat_factory(channel: McapChannel) -> ChannelDecoder | None:
     return None
 
 
-_mcap_io.register_decoder_factory(ode_spat_factory)
+plugin.register_decoder_factory(ode_spat_factory)
 
 
 # ---------------------------------------------------------------------- files

@@ -27,7 +27,7 @@ vectorized gather, so the offset of every later field is an int64 array (CDR ali
 8-byte values to 8 from the start of the body, after the 4-byte encapsulation header);
 each needed field is then gathered with one fancy index. No Python loop runs over
 messages. A payload that is too short, not little-endian CDR or whose string lengths
-run past its end is dropped and counted (:data:`readers._mcap_io.SKIPPED_KEY`).
+run past its end is dropped and counted (:data:`readers.plugin.SKIPPED_KEY`).
 """
 
 from __future__ import annotations
@@ -39,8 +39,8 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 
-from readers import _mcap_io
-from readers._mcap_io import SKIPPED_KEY, ChannelDecoder, Columns, McapChannel
+from readers import plugin
+from readers.plugin import SKIPPED_KEY, ChannelDecoder, Columns, McapChannel
 
 __all__ = [
     "MSGDEFS",
@@ -382,4 +382,4 @@ def ros2_factory(channel: McapChannel) -> ChannelDecoder | None:
     return ChannelDecoder(role, entry[0], f"ros2 cdr {name}")
 
 
-_mcap_io.register_decoder_factory(ros2_factory)
+plugin.register_decoder_factory(ros2_factory)

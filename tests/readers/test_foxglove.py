@@ -14,7 +14,7 @@ from mcap.writer import Writer
 from mcap_protobuf.writer import Writer as PbWriter
 
 from readers import _mcap_io, foxglove
-from readers.mapping import finish_channels
+from readers.frame import finish_channels
 
 T0 = 1_700_000_000_000_000_000
 N = 25

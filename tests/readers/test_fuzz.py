@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from erl_audit.errors import ErlAuditError
 from readers import foreign_csv, foxglove, mapping, ode_spat, ros2
-from readers._mcap_io import DECODE_ERRORS
+from readers.plugin import DECODE_ERRORS
 
 FAST = settings(max_examples=600, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

@@ -25,10 +25,11 @@ from mcap.writer import CompressionType, IndexType, Writer
 from erl_audit.app import pipeline
 from erl_audit.errors import InputError
 from erl_audit.model import DriveLog
-from readers import _mcap_io
-from readers._mcap_io import ChannelDecoder, McapChannel, file_fingerprint
-from readers.mapping import read_mcap_log
+from readers import _mcap_hash, _mcap_io
+from readers._mcap_io import file_fingerprint
+from readers.mcap_reader import read_mcap_log
 from readers.native_mcap import DEFAULT_TOPICS, native_factory, read_mcap
+from readers.plugin import ChannelDecoder, McapChannel
 
 BLOB_TOPIC = "/lidar/points"
 BLOCKS = 3
@@ -304,7 +305,7 @@ def test_background_hashes_match_and_catch_damage_outside_chunks(
     tmp_path: Path, good_mcap: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setattr(_mcap_io, "BACKGROUND_HASH_MIN", 0)
-    monkeypatch.setattr(_mcap_io, "_HASH_BLOCK", 4096)
+    monkeypatch.setattr(_mcap_hash, "_HASH_BLOCK", 4096)
     log = read_mcap(good_mcap)
     assert log.meta.source_sha256 == hashlib.sha256(good_mcap.read_bytes()).hexdigest()
     assert log.quality == ()

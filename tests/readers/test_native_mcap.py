@@ -14,9 +14,9 @@ import readers
 from erl_audit.errors import InputError
 from erl_audit.model import NO_TIME, DriveLog, LogMeta, Route, StopBar
 from readers import _mcap_io
-from readers._mcap_io import I64, ChannelDecoder, Columns, McapChannel
 from readers.native_csv import write_csv
 from readers.native_mcap import DEFAULT_TOPICS, read_mcap, schema_name, write_mcap
+from readers.plugin import I64, ChannelDecoder, Columns, McapChannel
 from tests.readers.conftest import T0_NS, make_log
 
 

@@ -13,7 +13,7 @@ import readers
 from erl_audit.errors import InputError
 from erl_audit.model import Route
 from readers import routes
-from readers.mapping import finish_channels
+from readers.frame import finish_channels
 
 A, E2 = 6378137.0, 6.69437999014e-3
 LAT0, LON0 = 42.376, -71.147
