@@ -40,6 +40,7 @@ def test_husky_reads_without_a_mapping() -> None:
     assert float(np.max(log["odometry"]["speed_mps"])) == pytest.approx(1.02, abs=0.01)
 
 
+@pytest.mark.slow
 def test_husky_audit_end_to_end(tmp_path: Path) -> None:
     out = tmp_path / "husky"
     code = main(["audit", str(HUSKY), "-o", str(out)])

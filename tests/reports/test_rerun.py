@@ -396,6 +396,7 @@ def _port_open(port: int) -> bool:
         return s.connect_ex(("127.0.0.1", port)) == 0
 
 
+@pytest.mark.slow
 def test_view_serves_the_web_viewer_on_loopback_and_stops(
     written: tuple[Path, AuditResult], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -479,6 +480,7 @@ def test_committed_sample_log(sample: Path, tmp_path: Path) -> None:
     _check_against_result(path, result)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
 def test_run_view_blocks_until_interrupted_and_stops_the_viewer(
     written: tuple[Path, AuditResult], sig: signal.Signals

@@ -37,6 +37,8 @@ from reports.fleet_html import render_index
 GOOD = 4  # audited logs in the fleet folder
 BAD = 2  # truncated.mcap, empty.mcap
 
+pytestmark = pytest.mark.slow  # integration: the CLI end to end
+
 
 def _with_vehicle(log: DriveLog, vehicle: str) -> DriveLog:
     return DriveLog(log.channels, replace(log.meta, vehicle_id=vehicle), log.quality)
