@@ -22,9 +22,11 @@ from erl_audit.timeline import compute
 
 def recomputed_revocation_ns(log: DriveLog, config: AuditConfig | None = None) -> int | None:
     """The first tick of the first approach at which the recomputed gate revokes eco
-    authority (before or after the stop bar), or None."""
+    authority (before or after the stop bar), or None (also when there is no approach)."""
     cfg = config or AuditConfig()
     c = compute(log, cfg)
+    if not c.bounds:
+        return None
     a, b = c.bounds[0]
     auth = c.timeline["authority"][a:b]
     hit = np.nonzero(auth == AUTH_FALLBACK)[0]

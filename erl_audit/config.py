@@ -17,7 +17,7 @@ import tomli_w
 
 from erl_audit.errors import ConfigError
 
-SPEC_VERSION = "1"
+SPEC_VERSION = "1.1"
 
 
 @dataclass(frozen=True)

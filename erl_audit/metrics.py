@@ -266,7 +266,8 @@ def approach_results(log: DriveLog, c: Computed, config: AuditConfig) -> tuple[A
     for k, (a, b) in enumerate(c.bounds):
         bar = c.bars[k]
         group = c.groups[k]
-        t_start = log.start_ns if k == 0 else int(ticks[a])
+        # an approach that starts at the first tick covers the log from its start
+        t_start = log.start_ns if a == 0 else int(ticks[a])
         t_end = log.end_ns if k == n_app - 1 else int(ticks[b])
         auth = tl["authority"][a:b]
         t_app = ticks[a:b]

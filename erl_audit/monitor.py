@@ -1,4 +1,4 @@
-"""The epistemic integrity monitor, spec v1 (DESIGN §3–§4), over whole arrays.
+"""The epistemic integrity monitor, spec v1.1 (DESIGN §3–§4), over whole arrays.
 
 Every function here is pure: it takes arrays or a DriveLog and returns new arrays; none
 loops over ticks or samples in Python (loops run over sensors and approaches only).
@@ -238,32 +238,42 @@ def aligned_odometry_2d(
 # --------------------------------------------------------------------------- approaches
 
 
-def approach_segments(s_hat: F64 | None, bars: tuple[StopBar, ...], config: AuditConfig) -> I64:
-    """Approach index per tick: approach b starts approach_m before bar b (and not before
-    the vehicle has passed bar b−1), the first at the log start; each runs until the next
-    starts."""
-    if s_hat is None or not bars:
-        return np.zeros(0 if s_hat is None else len(s_hat), dtype=np.int64)
-    n = len(s_hat)
-    seg = np.zeros(n, dtype=np.int64)
-    start = 0
-    for b in range(1, len(bars)):
-        reach = np.maximum(bars[b].s_m - config.approach_m, bars[b - 1].s_m)
-        after = np.nonzero(s_hat[start:] >= reach)[0]
-        if not len(after):
+def next_approach(
+    s_hat: F64, bars: tuple[StopBar, ...], first_bar: int, from_tick: int, config: AuditConfig
+) -> tuple[int, int] | None:
+    """The next approach at or after tick ``from_tick``, to a bar at or after ``first_bar``:
+    (bar index, start tick), or None when the belief never reaches one (DESIGN §3).
+
+    The approach to bar b starts at the first tick with ŝ ≥ D_b − approach_m (the first tick
+    of the search when the belief is already nearer), and not before ŝ has passed bar b−1;
+    of several bars reached at the same tick (bars already behind), the last one is the
+    approach's bar."""
+    found: tuple[int, int] | None = None
+    start = from_tick
+    for b in range(first_bar, len(bars)):
+        reach = bars[b].s_m - config.approach_m
+        if b > 0:
+            reach = max(reach, bars[b - 1].s_m)
+        hit = np.nonzero(s_hat[start:] >= reach)[0]
+        if not len(hit) or (found is not None and int(hit[0]) > 0):
             break
-        start = start + int(after[0])
-        seg[start:] = b
+        start += int(hit[0])
+        found = (b, start)
+    return found
+
+
+def approach_segments(starts: list[int], n: int) -> I64:
+    """Approach index per tick from the approaches' first ticks: −1 before the first
+    approach (ticks that belong to none), k from the start of approach k to the next."""
+    seg = np.full(n, -1, dtype=np.int64)
+    for k, a in enumerate(starts):
+        seg[a:] = k
     return seg
 
 
-def segment_bounds(seg: I64) -> list[tuple[int, int]]:
-    if not len(seg):
-        return []
-    cuts = np.nonzero(np.diff(seg))[0] + 1
-    starts = np.concatenate([[0], cuts])
-    stops = np.concatenate([cuts, [len(seg)]])
-    return [(int(a), int(b)) for a, b in zip(starts, stops, strict=True)]
+def segment_bounds(starts: list[int], n: int) -> list[tuple[int, int]]:
+    """[first, stop) tick ranges of the approaches that start at ``starts``."""
+    return [(a, b) for a, b in zip(starts, [*starts[1:], n], strict=True)] if starts else []
 
 
 # --------------------------------------------------------------------------- sampling
@@ -396,17 +406,29 @@ def green_windows(rows: Table) -> tuple[F64, F64, I64]:
     cycles = np.cumsum(g_start_flag)
     y_start_flag = yellow & ~np.concatenate([[False], yellow[:-1]])
     y_run = np.maximum.accumulate(np.where(y_start_flag, idx, -1))
-    # the last green run's start, as seen from a yellow
-    green_began = np.where(run_start >= 0, tf[np.clip(run_start, 0, None)], -np.inf)
+    # red: the next green starts no earlier than now: [max(now, likely | min | now), open]
+    red_end = np.where(np.isfinite(likely), likely, np.where(np.isfinite(lo), lo, tf))
+    red_start = np.maximum(tf, red_end)
+    # a green is dated like the premise (§4): from the end the preceding red announced (the
+    # latest red message since the last green or yellow, with a known end), else from its
+    # first message; never later than that first message (a green that came early began
+    # when it was first reported)
+    last_red = np.maximum.accumulate(np.where(red, idx, -1))
+    last_gy = np.maximum.accumulate(np.where(green | yellow, idx, -1))
+    prev_red = np.concatenate([[-1], last_red[:-1]])
+    prev_gy = np.concatenate([[-1], last_gy[:-1]])
+    j = np.clip(prev_red, 0, None)
+    announced = (prev_red > prev_gy) & (np.isfinite(likely) | np.isfinite(lo))[j]
+    dated = np.where(announced, np.minimum(red_start[j], tf), tf)
+    # the start of the last green run, as seen from a green or a yellow
+    green_began = np.where(run_start >= 0, dated[np.clip(run_start, 0, None)], -np.inf)
     g_s = np.full(n, np.nan)
     g_e = np.full(n, np.nan)
     # green: [start of this green, likely | max | open]
     g_s[green] = green_began[green]
     ge_green = np.where(np.isfinite(likely), likely, np.where(np.isfinite(hi), hi, np.inf))
     g_e[green] = ge_green[green]
-    # red: the next green starts no earlier than now: [max(now, likely | min | now), open]
-    red_end = np.where(np.isfinite(likely), likely, np.where(np.isfinite(lo), lo, tf))
-    g_s[red] = np.maximum(tf, red_end)[red]
+    g_s[red] = red_start[red]
     g_e[red] = np.inf
     # yellow: the green that began at its run start ended when the yellow began
     g_s[yellow] = green_began[yellow]
@@ -481,8 +503,6 @@ def spat_state(
                 m = np.where(cycle > c0, m[in_c0[-1]], m)
             m = np.where(np.arange(len(m)) >= j0, m, 0.0)
             timing = np.where(have, m[safe], 0.0)
-            if s_hat is not None and bar is not None:
-                timing = np.where(s_hat < bar.s_m, timing, 0.0)
     # prediction of the phase at the ETA
     green_at_eta = np.zeros(n, dtype=bool)
     if s_hat is not None and bar is not None:

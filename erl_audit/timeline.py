@@ -1,4 +1,4 @@
-"""Build the per-tick timeline of monitor spec v1 from a DriveLog (DESIGN §3–§4, §8).
+"""Build the per-tick timeline of monitor spec v1.1 from a DriveLog (DESIGN §3–§4, §8).
 
 :func:`compute` runs every step — ticks, belief, innovations, availability, r_pos, the
 semantic and interaction indicators, r_env, the EMA, τ, the gate and Theorem 1 — over whole
@@ -35,7 +35,10 @@ I64 = npt.NDArray[np.int64]
 class Computed:
     timeline: Table
     belief: m.Belief
+    #: [first, stop) ticks of each approach
     bounds: list[tuple[int, int]]
+    #: ticks before the first approach, which belong to none (all of them when there is none)
+    pre: int
     bars: list[StopBar | None]
     groups: list[int | None]
     premises: list[tuple[int | None, int | None]]
@@ -53,21 +56,46 @@ def _belief(log: DriveLog, config: AuditConfig) -> tuple[m.Belief, dict[str, flo
     return m.aligned_odometry_2d(log, config)
 
 
+def _approaches(
+    log: DriveLog, belief: m.Belief, ticks: I64, bars: tuple[StopBar, ...], config: AuditConfig
+) -> tuple[m.Belief, list[int], list[int]]:
+    """The approaches (first tick and bar index of each) and the belief they are found on
+    (DESIGN §3). A dead-reckoned 1-D belief is re-anchored at each approach start on the
+    first valid external fix at or after it, so the next approach is looked for on the
+    re-anchored belief; an approach that starts at the log's first tick keeps the belief's
+    own anchor (the first valid external fix, §2). No stop bar (a log without a route, or a
+    2-D log): one approach over the whole log."""
+    if belief.dims != 1 or not bars:
+        return belief, [0], [-1]
+    s_hat = belief.at(ticks)
+    anchors = [int(log["odometry"].t_ns[0])] if belief.source == "dead_reckoned" else []
+    starts: list[int] = []
+    bar_of: list[int] = []
+    first_bar, from_tick = 0, 0
+    while (nxt := m.next_approach(s_hat, bars, first_bar, from_tick, config)) is not None:
+        b, a = nxt
+        starts.append(a)
+        bar_of.append(b)
+        if anchors and a > 0:
+            anchors.append(int(ticks[a]))
+            belief = m.dead_reckon_1d(log, anchors)
+            s_hat = belief.at(ticks)
+        first_bar, from_tick = b + 1, a
+    return belief, starts, bar_of
+
+
 def compute(log: DriveLog, config: AuditConfig) -> Computed:
     ticks = m.make_ticks(log, config)
     n = len(ticks)
     belief, alignment = _belief(log, config)
     bars_all = log.stop_bars()
     one_d = belief.dims == 1
+    belief, starts, bar_of = _approaches(log, belief, ticks, bars_all, config)
+    seg = m.approach_segments(starts, n)
+    bounds = m.segment_bounds(starts, n)
+    #: ticks before the first approach belong to none (all of them when there is none)
+    pre = starts[0] if starts else n
     s_hat = belief.at(ticks) if one_d else None
-    seg = m.approach_segments(s_hat, bars_all, config) if one_d else np.zeros(n, dtype=np.int64)
-    if not len(seg):
-        seg = np.zeros(n, dtype=np.int64)
-    bounds = m.segment_bounds(seg)
-    if belief.source == "dead_reckoned" and len(bounds) > 1:
-        # the anchor of a dead-reckoned belief resets per approach
-        belief = m.dead_reckon_1d(log, [int(ticks[a]) for a, _ in bounds])
-        s_hat = belief.at(ticks)
     pos_hat = belief.at(ticks)
     u = m.speed_at(log, belief, ticks)
 
@@ -85,17 +113,26 @@ def compute(log: DriveLog, config: AuditConfig) -> Computed:
     )
     r_pos = m.positional_residual(deltas, config)
 
-    # --- semantic indicator, per approach
+    # --- semantic indicator, per approach (and before the first: no premise yet)
     spat = log.get("spat")
+    perception = log.get("perception")
     timing = np.zeros(n)
     stale = np.zeros(n)
+    contra = np.zeros(n)
     green_at_eta = np.zeros(n, dtype=bool)
     phase = np.full(n, "unknown", dtype="<U7")
-    bars: list[StopBar | None] = []
+    bars: list[StopBar | None] = [bars_all[b] if b >= 0 else None for b in bar_of]
     groups: list[int | None] = []
     premises: list[tuple[int | None, int | None]] = []
-    for k, (a, b) in enumerate(bounds):
-        bar = bars_all[int(seg[a])] if bars_all else None  # the approach's own bar
+    end_ns = int(ticks[-1]) + 1
+    spans: list[tuple[int, int, StopBar | None, int]] = [
+        (a, b, bars[k], log.start_ns if a == 0 else int(ticks[a]))
+        for k, (a, b) in enumerate(bounds)
+    ]
+    if pre > 0:  # the bar ahead, with its premise not before the approach starts
+        bar_ahead = bars[0] if bars else bars_all[0]
+        spans.insert(0, (0, pre, bar_ahead, int(ticks[pre]) if pre < n else end_ns))
+    for a, b, bar, from_ns in spans:
         group = m.choose_group(spat, bar, config)
         st = m.spat_state(
             spat,
@@ -104,21 +141,25 @@ def compute(log: DriveLog, config: AuditConfig) -> Computed:
             None if s_hat is None else s_hat[a:b],
             u[a:b],
             bar,
-            log.meta.plan if k == 0 else None,
-            log.start_ns if k == 0 else int(ticks[a]),
+            log.meta.plan if a == pre else None,  # a recorded plan is the first approach's
+            from_ns,
             log.start_ns,
             config,
         )
-        timing[a:b] = st.timing
-        stale[a:b] = st.stale
+        # once ŝ is past the approach's stop bar the plan for it is spent: s = 0 (§4)
+        live = (
+            np.ones(b - a, dtype=bool)
+            if s_hat is None or bar is None
+            else ~np.maximum.accumulate(s_hat[a:b] >= bar.s_m)
+        )
+        timing[a:b] = np.where(live, st.timing, 0.0)
+        stale[a:b] = np.where(live, st.stale, 0.0)
+        contra[a:b] = np.where(live, m.contradiction(perception, st.phase, ticks[a:b], group), 0.0)
         green_at_eta[a:b] = st.green_at_eta
         phase[a:b] = st.phase
-        bars.append(bar)
-        groups.append(group)
-        premises.append((st.premise_start_ns, st.premise_end_ns))
-    contra = np.zeros(n)
-    for k, (a, b) in enumerate(bounds):
-        contra[a:b] = m.contradiction(log.get("perception"), phase[a:b], ticks[a:b], groups[k])
+        if a >= pre:
+            groups.append(group)
+            premises.append((st.premise_start_ns, st.premise_end_ns))
     s_sem = np.maximum(np.maximum(timing, stale), contra)
 
     # --- interaction indicator
@@ -136,7 +177,8 @@ def compute(log: DriveLog, config: AuditConfig) -> Computed:
     r_bar_sem = m.ema(s_sem * scale, config.alpha)
     r_bar_int = m.ema(rho * scale, config.alpha)
     tau = np.exp(-r_bar / config.sigma_r_m)
-    authority = POLICIES[config.gate_policy](tau, seg, config)
+    # the gate acts inside approaches only: eco before the first
+    authority = POLICIES[config.gate_policy](tau, seg, config) | (seg < 0)
 
     # --- Theorem 1
     ahead = np.full(n, np.inf)
@@ -233,6 +275,7 @@ def compute(log: DriveLog, config: AuditConfig) -> Computed:
         timeline=Table(cols),
         belief=belief,
         bounds=bounds,
+        pre=pre,
         bars=bars,
         groups=groups,
         premises=premises,

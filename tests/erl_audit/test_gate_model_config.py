@@ -169,9 +169,10 @@ def test_audit_json_is_deterministic_and_versioned(tmp_path: Path) -> None:
 
 
 def test_drift_revocation_is_attributed_to_position() -> None:
-    # belief drifts 1 m/s from the LiDAR: r̄ crosses 15·ln(1/0.45) = 11.98 m around 13 s
+    # belief drifts 1 m/s from the LiDAR: r̄ crosses 15·ln(1/0.45) = 11.98 m around 13 s;
+    # the bar is nearer than approach_m (spec v1.1: the gate acts inside an approach only)
     log = make_log(
-        duration_s=30.0, speed=5.0, belief=lambda x: 6.0 * x, lidar=lambda x: 5.0 * x, bar_s_m=500.0
+        duration_s=30.0, speed=5.0, belief=lambda x: 6.0 * x, lidar=lambda x: 5.0 * x, bar_s_m=250.0
     )
     res = audit(log, CFG)
     f = next(f for f in res.findings if f.kind == "revocation_required")
@@ -207,7 +208,7 @@ def _control_log(fallback_from_s: float | None, priority_from_s: float | None) -
         belief=lambda x: u0 * x,
         lidar=lambda x: u0 * x,
         extra=extra,  # type: ignore[arg-type]
-        bar_s_m=400.0,
+        bar_s_m=300.0,  # the drive (0–160 m) is one approach from its start (spec v1.1)
     )
 
 

@@ -43,7 +43,7 @@ def _ctrl(modes: Any, tc: Any, **extra: Any) -> DriveLog:
             "priority": {"t_ns": tc, "active": secs(tc) >= 3.0},
             **extra,
         },
-        bar_s_m=400.0,
+        bar_s_m=300.0,  # the drive (0–160 m) is one approach from its start (spec v1.1)
     )
 
 
