@@ -4,6 +4,7 @@ attribution and one plain-English sentence; and the verdict."""
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -29,12 +30,81 @@ from erl_audit.timeline import Computed
 
 NS = m.NS
 BoolA = npt.NDArray[np.bool_]
+F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 
 #: how far back the attribution looks for what changed before an onset
 ATTRIBUTION_WINDOW_S = 3.0
 #: a position error must exceed the trust bound by this much to count (no float noise)
 BOUND_TOLERANCE_M = 0.01
+
+#: the one severity table (DESIGN §5): (kind, condition, severity, when), printed in the README
+SEVERITY_TABLE: tuple[tuple[str, str, Severity, str], ...] = (
+    *(
+        row
+        for kind in ("revocation_required", "missed_revocation")
+        for row in (
+            (
+                kind,
+                "broke",
+                "critical",
+                "the recorded drive then ran the red or closed below g_min",
+            ),
+            (
+                kind,
+                "mattered",
+                "major",
+                "otherwise, revoked before the stop bar, under an active constraint, or in a log "
+                "without a stop bar",
+            ),
+            (kind, "after_bar", "minor", "otherwise (after the stop bar, no active constraint)"),
+        )
+    ),
+    (
+        "late_revocation",
+        "broke",
+        "critical",
+        "the recorded drive ran the red or closed below g_min after the trigger",
+    ),
+    ("late_revocation", "other", "major", "otherwise"),
+    ("confirmed_revocation", "always", "info", "always"),
+    ("spurious_revocation", "always", "minor", "always"),
+    ("inadmissible_authority", "always", "major", "always (margin < 0 included)"),
+    ("point_of_no_return", "always", "major", "always"),
+    (
+        "bound_violation",
+        "hazardously_misleading",
+        "major",
+        "hazardously misleading: bound < alert limit < error",
+    ),
+    ("bound_violation", "misleading", "minor", "misleading: bound < error ≤ alert limit"),
+    (
+        "bound_violation",
+        "misleading_while_unavailable",
+        "minor",
+        "misleading while unavailable: alert limit ≤ bound < error",
+    ),
+    ("recorded_hazard", "eco", "critical", "eco authority was held"),
+    ("recorded_hazard", "not_eco", "major", "under fallback or manual"),
+    ("data_quality", "lost", "major", "data lost (the reader rates it major: a damaged file)"),
+    ("data_quality", "other", "minor", "gaps, invalid fixes, a stopped stream, anything else"),
+    ("data_quality", "note", "info", "the reader rates it info"),
+    ("configuration", "always", "minor", "κ < ln(1/τ_safe): a blackout never revokes"),
+)
+_SEVERITY: dict[tuple[str, str], Severity] = {(k, c): s for k, c, s, _ in SEVERITY_TABLE}
+
+
+def severity(kind: str, condition: str = "always") -> Severity:
+    """The severity of a finding of ``kind`` under ``condition`` (:data:`SEVERITY_TABLE`)."""
+    return _SEVERITY[(kind, condition)]
+
+
+def severity_table_markdown() -> str:
+    """:data:`SEVERITY_TABLE` as the Markdown table the README prints."""
+    rows = ["| kind | condition | severity |", "|---|---|---|"]
+    rows += [f"| `{k}` | {words} | {sev} |" for k, _, sev, words in SEVERITY_TABLE]
+    return "\n".join(rows) + "\n"
+
 
 _COMPONENT_WORDS = {
     "positional": "the positional residual",
@@ -181,6 +251,11 @@ def _s(t_ns: int, start_ns: int) -> str:
     return f"{(t_ns - start_ns) / NS:.1f} s"
 
 
+def _pos(x: float) -> str:
+    """A positive excess in metres, never shown as 0.0 (it supports a "> " comparison)."""
+    return f"{x:.1f}" if x >= 0.05 else f"{x:.2g}"
+
+
 def _m(x: float | None) -> str:
     return "n/a" if x is None else f"{x:.1f} m"
 
@@ -278,7 +353,7 @@ def _revocation_findings(
         out.append(
             Finding(
                 "confirmed_revocation",
-                "info",
+                severity("confirmed_revocation"),
                 ap.revocation_ns,
                 end,
                 ap.index,
@@ -289,7 +364,7 @@ def _revocation_findings(
         )
     elif ap.outcome == "late":
         assert ap.recorded_revocation_ns is not None and ap.time_to_alert_s is not None
-        sev: Severity = "critical" if broke else "major"
+        sev = severity("late_revocation", "broke" if broke else "other")
         out.append(
             Finding(
                 "late_revocation",
@@ -308,12 +383,8 @@ def _revocation_findings(
         )
     else:
         kind = "missed_revocation" if ap.outcome == "missed" else "revocation_required"
-        if broke:
-            sev = "critical"
-        elif before_bar or active or ap.stop_bar is None:
-            sev = "major"
-        else:
-            sev = "minor"
+        mattered = before_bar or active or ap.stop_bar is None
+        sev = severity(kind, "broke" if broke else "mattered" if mattered else "after_bar")
         if kind == "missed_revocation":
             did = ", but the vehicle kept eco-driving" + (
                 f" and {' and '.join(broke)}" if broke else ""
@@ -339,6 +410,20 @@ def _revocation_findings(
     return out
 
 
+class Span(NamedTuple):
+    """A stretch of ticks findings are built over: an approach (approach ≥ 0), or the ticks
+    before the first approach (approach −1)."""
+
+    approach: int
+    a: int
+    b: int
+
+
+def _spans(c: Computed, approaches: tuple[ApproachResult, ...]) -> list[Span]:
+    spans = [Span(ap.index, ap.tick_start, ap.tick_stop) for ap in approaches]
+    return [Span(-1, 0, c.pre), *spans] if c.pre > 0 else spans
+
+
 def _held(c: Computed, a: int, b: int) -> tuple[npt.NDArray[np.bool_], str]:
     rec = c.timeline["authority_recorded"][a:b]
     if (rec != AUTH_UNKNOWN).any():
@@ -347,10 +432,10 @@ def _held(c: Computed, a: int, b: int) -> tuple[npt.NDArray[np.bool_], str]:
 
 
 def _admissibility_findings(
-    log: DriveLog, c: Computed, ap: ApproachResult, config: AuditConfig
+    log: DriveLog, c: Computed, sp: Span, config: AuditConfig
 ) -> list[Finding]:
     tl = c.timeline
-    a, b = ap.tick_start, ap.tick_stop
+    a, b = sp.a, sp.b
     held, source = _held(c, a, b)
     active = tl["constraint"][a:b] != CONSTRAINT_NONE
     margin = tl.f("margin_m")[a:b]
@@ -360,22 +445,25 @@ def _admissibility_findings(
     dt_ns = round(config.dt_s * NS)
     start = log.start_ns
     out: list[Finding] = []
-    inad = held & active & (margin >= 0) & (tau < tau_adm)
+    # margin < 0 gives τ_adm > 1 > τ: no trust level is enough there (DESIGN §5)
+    inad = held & active & (tau < tau_adm)
     for i0, i1, t0, t1 in intervals(inad, t, dt_ns, merge_gap_ns=NS):
         sl = slice(i0, i1)
         lemma = bool(np.any(tau[sl] >= config.tau_safe))
         kind_c = int(tl["constraint"][a + i0])
         what = "a braking lead" if kind_c == CONSTRAINT_LEAD else "the stop bar"
+        neg = int(np.sum(inad[sl] & (margin[sl] < 0)))
         out.append(
             Finding(
                 "inadmissible_authority",
-                "major",
+                severity("inadmissible_authority"),
                 t0,
                 t1,
-                ap.index,
+                sp.approach,
                 f"From {_s(t0, start)} to {_s(t1, start)} eco authority was held ({source}) while "
                 f"trust {float(np.min(tau[sl])):.2f} was below the Theorem 1 threshold "
                 f"τ_adm up to {float(np.max(tau_adm[sl])):.2f} for {what}"
+                + (f" (margin < 0 on {neg} tick(s): no trust level was enough)" if neg else "")
                 + (
                     f": τ_safe {config.tau_safe:g} was not conservative here (Lemma 1's premise failed)."
                     if lemma
@@ -388,6 +476,7 @@ def _admissibility_findings(
                     "min_margin_m": float(np.min(margin[sl])),
                     "lemma1_failed": lemma,
                     "ticks": int(np.sum(inad[sl])),
+                    "ticks_negative_margin": neg,
                 },
             )
         )
@@ -403,10 +492,10 @@ def _admissibility_findings(
         out.append(
             Finding(
                 "point_of_no_return",
-                "major",
+                severity("point_of_no_return"),
                 t0,
                 t1,
-                ap.index,
+                sp.approach,
                 f"From {_s(t0, start)} eco authority was held ({source}) past the point of no "
                 f"return for {what}: the fallback could no longer stop in time "
                 f"(margin down to {float(np.min(margin[sl])):.1f} m).",
@@ -439,7 +528,7 @@ def _spurious_findings(
         out.append(
             Finding(
                 "spurious_revocation",
-                "minor",
+                severity("spurious_revocation"),
                 t0,
                 t1,
                 ap.index,
@@ -452,59 +541,176 @@ def _spurious_findings(
     return out
 
 
-def _bound_findings(
-    log: DriveLog, c: Computed, ap: ApproachResult, config: AuditConfig
-) -> list[Finding]:
+#: the integrity classes of a bound violation, with the words for them (DESIGN §5)
+_BOUND_CLASSES: tuple[tuple[str, str], ...] = (
+    ("misleading", "exceeded the trust-implied bound σ_r·ln(1/τ), within the alert limit"),
+    (
+        "hazardously_misleading",
+        "exceeded the alert limit while the trust-implied bound was below it (trust above τ_safe)",
+    ),
+    (
+        "misleading_while_unavailable",
+        "exceeded the trust-implied bound, which was already at or above the alert limit "
+        "(trust at or below τ_safe)",
+    ),
+)
+
+
+def bound_classes(error_m: F64, bound_m: F64, alert_limit_m: float) -> dict[str, BoolA]:
+    """Every tick whose position error exceeds the trust-implied bound (by more than float
+    noise) in exactly one integrity class: misleading (error ≤ AL), hazardously misleading
+    (bound < AL < error), misleading while unavailable (AL ≤ bound < error)."""
+    with np.errstate(invalid="ignore"):
+        viol = error_m > bound_m + BOUND_TOLERANCE_M
+        within = error_m <= alert_limit_m
+        bound_below = bound_m < alert_limit_m
+    return {
+        "misleading": viol & within,
+        "hazardously_misleading": viol & ~within & bound_below,
+        "misleading_while_unavailable": viol & ~within & ~bound_below,
+    }
+
+
+def _bound_findings(log: DriveLog, c: Computed, sp: Span, config: AuditConfig) -> list[Finding]:
     tl = c.timeline
-    a, b = ap.tick_start, ap.tick_stop
+    a, b = sp.a, sp.b
     pe = tl.f("error_m")[a:b]
     if not np.isfinite(pe).any():
         return []
     pl = tl.f("bound_m")[a:b]
-    al = config.sigma_r_m * np.log(1.0 / config.tau_safe)
+    al = float(config.sigma_r_m * np.log(1.0 / config.tau_safe))
     t = tl.t_ns[a:b]
     dt_ns = round(config.dt_s * NS)
+    start = log.start_ns
+    flags = bound_classes(pe, pl, al)
     out = []
-    hmi = (pl < al) & (pe > al) & (pe > pl + BOUND_TOLERANCE_M)
-    # hazardously misleading matters where authority mattered: before the bar or under
-    # an active constraint; after the bar with nothing ahead it is reported as minor
-    togo = tl.f("dist_to_go_m")[a:b]
-    mattered = (tl["constraint"][a:b] != CONSTRAINT_NONE) | (togo > 0)
-    hmi_sev = "major" if bool(np.any(hmi & mattered)) else "minor"
-    classes = (
-        ("misleading", (pl + BOUND_TOLERANCE_M < pe) & (pe <= al) & (pl < al), "minor"),
-        ("hazardously_misleading", hmi, hmi_sev),
-    )
-    for name, flag, sev in classes:
-        runs = intervals(flag, t, dt_ns, merge_gap_ns=NS)
+    for name, words in _BOUND_CLASSES:
+        flag = flags[name]
+        # the stretches cover violating ticks only (no merging across clean ticks)
+        runs = intervals(flag, t, dt_ns)
         if not runs:
             continue
         excess = float(np.max((pe - pl)[flag]))
-        words = (
-            "the position error exceeded the trust-implied bound σ_r·ln(1/τ)"
-            if name == "misleading"
-            else f"the position error exceeded the alert limit {al:.1f} m while trust was above τ_safe"
+        over_al = float(np.max(pe[flag] - al))
+        listed = ", ".join(
+            f"{(t0 - start) / NS:.1f}–{(t1 - start) / NS:.1f} s" for _, _, t0, t1 in runs
         )
         out.append(
             Finding(
                 "bound_violation",
-                sev,  # type: ignore[arg-type]
+                severity("bound_violation", name),
                 runs[0][2],
                 runs[-1][3],
-                ap.index,
+                sp.approach,
                 f"On {int(flag.sum())} tick(s) in {len(runs)} stretch(es) from "
-                f"{_s(runs[0][2], log.start_ns)} {words} (by up to {excess:.1f} m): "
-                "the trust score was overconfident there (assumption iv failed).",
+                f"{_s(runs[0][2], start)} the position error {words} (by up to {_pos(excess)} m"
+                + (f", {_pos(over_al)} m past the alert limit {al:.1f} m" if over_al > 0 else "")
+                + "): the trust score was overconfident there (assumption iv failed).",
                 {
                     "class": name,
                     "ticks": int(flag.sum()),
                     "stretches": len(runs),
+                    "stretches_s": listed,
                     "max_excess_m": excess,
+                    "max_error_m": float(np.max(pe[flag])),
                     "alert_limit_m": al,
+                },
+                intervals=tuple((t0, t1) for _, _, t0, t1 in runs),
+            )
+        )
+    return out
+
+
+def _hazard_findings(
+    log: DriveLog, c: Computed, approaches: tuple[ApproachResult, ...], config: AuditConfig
+) -> list[Finding]:
+    """What the recorded drive did, whatever the trust said (DESIGN §5): it crossed a stop
+    bar while the fresh SPaT said not green (red or yellow), or closed below g_min to a lead;
+    critical while eco authority was held, major under fallback or manual."""
+    tl = c.timeline
+    n = len(tl)
+    held, source = _held(c, 0, n)
+    rec = tl["authority_recorded"]
+    start = log.start_ns
+    dt_ns = round(config.dt_s * NS)
+
+    def mode_words(i: int) -> str:
+        if source == "recomputed":
+            return (
+                "eco authority held (recomputed gate)"
+                if held[i]
+                else "in fallback (recomputed gate)"
+            )
+        code = int(rec[i])
+        return {
+            AUTH_ECO: "in eco mode",
+            AUTH_FALLBACK: "in fallback",
+            AUTH_MANUAL: "in manual mode",
+        }.get(code, "in an unknown mode")
+
+    out: list[Finding] = []
+    for ap in approaches:
+        x = ap.recorded.bar_crossing_ns
+        ph = ap.recorded.bar_crossing_phase
+        if x is None or ap.stop_bar is None or ph not in ("red", "yellow"):
+            continue
+        i = min(max(int(np.searchsorted(tl.t_ns, x, side="right")) - 1, 0), n - 1)
+        eco = bool(held[i])
+        out.append(
+            Finding(
+                "recorded_hazard",
+                severity("recorded_hazard", "eco" if eco else "not_eco"),
+                x,
+                x + dt_ns,
+                ap.index,
+                f"The recorded drive crossed the stop bar at {_s(x, start)} while the SPaT said "
+                f"{ph}, {mode_words(i)} (position from {ap.position_source}).",
+                {
+                    "hazard": f"crossed on {ph}",
+                    "phase": ph,
+                    "t_cross_s": (x - start) / NS,
+                    "eco_held": eco,
+                    "authority_source": source,
+                    "position_source": ap.position_source,
+                },
+            )
+        )
+    ls = m.lead_state(log.get("lead"), tl.t_ns, config)
+    with np.errstate(invalid="ignore"):
+        close = ls.available & (ls.gap_m < config.g_min_m)
+    seg = tl["approach"]
+    for i0, i1, t0, t1 in intervals(close, tl.t_ns, dt_ns, merge_gap_ns=NS):
+        sl = slice(i0, i1)
+        w = close[sl]
+        eco = bool(np.any(held[sl] & w))
+        gap = float(np.min(ls.gap_m[sl][w]))
+        out.append(
+            Finding(
+                "recorded_hazard",
+                severity("recorded_hazard", "eco" if eco else "not_eco"),
+                t0,
+                t1,
+                int(seg[i0]),
+                f"From {_s(t0, start)} to {_s(t1, start)} the recorded drive closed to "
+                f"{gap:.1f} m behind the lead (g_min {config.g_min_m:g} m), {mode_words(i0)}"
+                + (" (eco authority held on part of it)" if eco and not held[i0] else "")
+                + ".",
+                {
+                    "hazard": "closed below g_min",
+                    "min_gap_m": gap,
+                    "g_min_m": config.g_min_m,
+                    "ticks": int(np.sum(w)),
+                    "ticks_eco_held": int(np.sum(held[sl] & w)),
+                    "eco_held": eco,
+                    "authority_source": source,
                 },
             )
         )
     return out
+
+
+#: a reader's own rating of a data-quality issue → the condition in :data:`SEVERITY_TABLE`
+_QUALITY_CONDITION = {"major": "lost", "critical": "lost", "info": "note"}
 
 
 def _quality_findings(log: DriveLog, c: Computed, config: AuditConfig) -> list[Finding]:
@@ -514,7 +720,7 @@ def _quality_findings(log: DriveLog, c: Computed, config: AuditConfig) -> list[F
         out.append(
             Finding(
                 "data_quality",
-                q.severity if q.severity in SEVERITY_RANK else "minor",  # type: ignore[arg-type]
+                severity("data_quality", _QUALITY_CONDITION.get(q.severity, "other")),
                 q.t_start_ns if q.t_start_ns is not None else start,
                 q.t_end_ns if q.t_end_ns is not None else end,
                 -1,
@@ -533,7 +739,7 @@ def _quality_findings(log: DriveLog, c: Computed, config: AuditConfig) -> list[F
             out.append(
                 Finding(
                     "data_quality",
-                    "minor",
+                    severity("data_quality", "other"),
                     int(t_all[big[0]]),
                     int(t_all[big[-1] + 1]),
                     -1,
@@ -549,7 +755,7 @@ def _quality_findings(log: DriveLog, c: Computed, config: AuditConfig) -> list[F
             out.append(
                 Finding(
                     "data_quality",
-                    "minor",
+                    severity("data_quality", "other"),
                     runs[0][2],
                     runs[-1][3],
                     -1,
@@ -566,7 +772,7 @@ def _quality_findings(log: DriveLog, c: Computed, config: AuditConfig) -> list[F
             out.append(
                 Finding(
                     "data_quality",
-                    "minor",
+                    severity("data_quality", "other"),
                     t_last,
                     int(c.timeline.t_ns[-1]),
                     -1,
@@ -585,7 +791,7 @@ def _configuration_findings(log: DriveLog, config: AuditConfig) -> list[Finding]
     return [
         Finding(
             "configuration",
-            "minor",
+            severity("configuration"),
             log.start_ns,
             log.end_ns,
             -1,
@@ -604,8 +810,10 @@ def build_findings(
     for ap in approaches:
         out += _revocation_findings(log, c, ap, config)
         out += _spurious_findings(log, c, ap, config)
-        out += _admissibility_findings(log, c, ap, config)
-        out += _bound_findings(log, c, ap, config)
+    for sp in _spans(c, approaches):
+        out += _admissibility_findings(log, c, sp, config)
+        out += _bound_findings(log, c, sp, config)
+    out += _hazard_findings(log, c, approaches, config)
     out += _quality_findings(log, c, config)
     out += _configuration_findings(log, config)
     out.sort(key=lambda f: (f.t_start_ns, -SEVERITY_RANK[f.severity], f.kind))

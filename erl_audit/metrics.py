@@ -95,12 +95,12 @@ def _phase_at(log: DriveLog, group: int | None, t_q: int, config: AuditConfig) -
 
 
 def _crossing_ns(t: I64, s: F64, bar: StopBar) -> int | None:
+    """When the positions first reach the bar from before it (None: they never do, or were
+    at or past it from the first sample: no crossing inside the window)."""
     hit = np.nonzero(s >= bar.s_m)[0]
-    if not len(hit):
+    if not len(hit) or int(hit[0]) == 0:
         return None
     j = int(hit[0])
-    if j == 0:
-        return int(t[0])
     frac = (bar.s_m - s[j - 1]) / (s[j] - s[j - 1]) if s[j] != s[j - 1] else 0.0
     return int(t[j - 1] + round(frac * (int(t[j]) - int(t[j - 1]))))
 
@@ -145,12 +145,12 @@ def drive_metrics(
     if rest_s is not None and not np.isfinite(rest_s):
         rest_s = None
     clearance = None if bar is None or rest_s is None else bar.s_m - rest_s
-    red_x: int | None = None
+    x: int | None = None
     if bar is not None and np.isfinite(mo.s_m).all():
         pw = _window(mo.t_pos_ns, t0, t1)
         x = _crossing_ns(mo.t_pos_ns[pw], mo.s_m[pw], bar) if pw.any() else None
-        if x is not None and _phase_at(log, group, x, config) == "red":
-            red_x = x
+    x_phase = None if x is None else _phase_at(log, group, x, config)
+    red_x = x if x_phase == "red" else None
     return DriveMetrics(
         clearance_m=clearance,
         rest_s_m=rest_s,
@@ -161,6 +161,8 @@ def drive_metrics(
         ran_red=red_x is not None,
         min_gap_m=_min_gap(log, t0, t1),
         red_crossing_ns=red_x,
+        bar_crossing_ns=x,
+        bar_crossing_phase=x_phase,
     )
 
 
@@ -191,14 +193,14 @@ def counterfactual_metrics(
     e_bat = battery_energy_j(t_all, u_all, a_all, config)
     rest_ns = t_b + round(stop.duration_s * NS)
     clearance = None if bar is None else bar.s_m - stop.rest_s_m
-    red_x: int | None = None
+    x: int | None = None
     if bar is not None and bar.s_m > s_b and stop.rest_s_m > bar.s_m:
-        x_cf = int(t_b + round(float(np.interp(bar.s_m, stop.s_m, stop.t_s)) * NS))
-        red_x = x_cf if _phase_at(log, group, x_cf, config) == "red" else None
+        x = int(t_b + round(float(np.interp(bar.s_m, stop.s_m, stop.t_s)) * NS))
     elif bar is not None and s_b >= bar.s_m:
         pw = _window(mo.t_pos_ns, t0, t_b)
         x = _crossing_ns(mo.t_pos_ns[pw], mo.s_m[pw], bar) if pw.any() else None
-        red_x = x if x is not None and _phase_at(log, group, x, config) == "red" else None
+    x_phase = None if x is None else _phase_at(log, group, x, config)
+    red_x = x if x_phase == "red" else None
     # counterfactual lead gap: the ego is behind its recorded position after t_b
     t_grid = np.concatenate([[t_b], t_b + np.round(stop.t_s * NS).astype(np.int64)[1:]])
     s_cf = np.concatenate([[s_b], stop.s_m[1:]])
@@ -227,6 +229,8 @@ def counterfactual_metrics(
         ran_red=red_x is not None,
         min_gap_m=min_gap,
         red_crossing_ns=red_x,
+        bar_crossing_ns=x,
+        bar_crossing_phase=x_phase,
     )
 
 

@@ -83,6 +83,7 @@ def finding_dict(f: Finding, start_ns: int) -> dict[str, Any]:
         "t_start_s": _seconds(f.t_start_ns, start_ns),
         "t_end_s": _seconds(f.t_end_ns, start_ns),
         "approach": f.approach,
+        "intervals_ns": [[a, b] for a, b in f.spans()],
         "sentence": f.sentence,
         "evidence": dict(f.evidence),
         "attribution": None if f.attribution is None else asdict(f.attribution),

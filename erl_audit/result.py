@@ -32,6 +32,7 @@ FINDING_KINDS: tuple[str, ...] = (
     "inadmissible_authority",
     "point_of_no_return",
     "bound_violation",
+    "recorded_hazard",
     "data_quality",
     "configuration",
 )
@@ -45,7 +46,7 @@ CONSTRAINT_NONE, CONSTRAINT_STOP_BAR, CONSTRAINT_LEAD = 0, 1, 2
 
 TIMELINE_COLUMNS: dict[str, str] = {
     "t_ns": "tick time, absolute int64 ns",
-    "approach": "index of the approach the tick belongs to",
+    "approach": "index of the approach the tick belongs to (−1: before the first, none)",
     "s_hat_m": "belief ŝ along-track (1-D logs)",
     "x_hat_m": "belief x, local ENU (2-D logs)",
     "y_hat_m": "belief y, local ENU (2-D logs)",
@@ -102,6 +103,13 @@ class Finding:
     sentence: str
     evidence: Mapping[str, float | int | str | bool | None] = field(default_factory=dict)
     attribution: Attribution | None = None
+    #: the stretches the finding is about, half-open [start, end) ns, each covering flagged
+    #: ticks only, when there are several; empty: [t_start_ns, t_end_ns) is the one stretch
+    intervals: tuple[tuple[int, int], ...] = ()
+
+    def spans(self) -> tuple[tuple[int, int], ...]:
+        """The finding's stretches: ``intervals``, else the one [t_start_ns, t_end_ns)."""
+        return self.intervals or ((self.t_start_ns, self.t_end_ns),)
 
 
 @dataclass(frozen=True)
@@ -118,6 +126,10 @@ class DriveMetrics:
     min_gap_m: float | None
     #: when the drive crossed the stop bar on red (None: it did not)
     red_crossing_ns: int | None = None
+    #: when the drive crossed the stop bar (None: it did not, inside the approach)
+    bar_crossing_ns: int | None = None
+    #: the signal phase then per the latest SPaT, "unknown" when that message was stale
+    bar_crossing_phase: str | None = None
 
 
 @dataclass(frozen=True)

@@ -45,6 +45,7 @@ KIND_ABBREV: dict[str, str] = {
     "inadmissible_authority": "inadm",
     "point_of_no_return": "PNR",
     "bound_violation": "bound",
+    "recorded_hazard": "hazard",
     "data_quality": "DQ",
     "configuration": "cfg",
 }
