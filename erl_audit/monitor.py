@@ -145,29 +145,59 @@ def external_fixes(log: DriveLog) -> tuple[I64, F64]:
     return t_all[order], p_all[order]
 
 
+@dataclass(frozen=True)
+class DeadReckoning:
+    """What a dead-reckoned 1-D belief is built from: ∫u dt at the odometry samples and the
+    valid external fixes it anchors on."""
+
+    t_ns: I64
+    dist_m: F64
+    fix_t_ns: I64
+    fix_s_m: F64
+
+    @classmethod
+    def of(cls, log: DriveLog) -> DeadReckoning:
+        t, d = cumulative_distance(log)
+        ft, fp = external_fixes(log)
+        return cls(t, d, ft, fp)
+
+    def first(self, anchor_ns: int) -> F64:
+        """s anchored on the first valid fix at or after ``anchor_ns``, extrapolated back
+        by ∫u dt before that fix (along-track from 0 when there is no fix at all; anchored
+        on the first fix when none comes at or after ``anchor_ns``)."""
+        d = self.dist_m
+        if not len(self.fix_t_ns):
+            return d.copy()
+        s = np.full(len(d), np.nan)
+        self.reanchor(s, anchor_ns)
+        ok = np.isfinite(s)
+        if not ok.any():
+            return d + float(self.fix_s_m[0])
+        s[~ok] = s[ok][0] - (d[ok][0] - d[~ok])
+        return s
+
+    def reanchor(self, s: F64, anchor_ns: int) -> None:
+        """Re-anchor ``s`` in place from the first valid fix at or after ``anchor_ns`` on
+        (nothing changes when there is no such fix)."""
+        j = int(np.searchsorted(self.fix_t_ns, anchor_ns, side="left"))
+        if j >= len(self.fix_t_ns):
+            return
+        ta = int(self.fix_t_ns[j])
+        t0 = int(self.t_ns[0])
+        da = float(np.interp(rel_s(np.array([ta]), t0), rel_s(self.t_ns, t0), self.dist_m)[0])
+        seg = self.t_ns >= ta
+        s[seg] = float(self.fix_s_m[j]) + self.dist_m[seg] - da
+
+
 def dead_reckon_1d(log: DriveLog, anchors_ns: list[int]) -> Belief:
-    """1-D s = s0 + ∫u dt, re-anchored on the first valid external fix at or after each
-    anchor time (the approach starts)."""
-    t, d = cumulative_distance(log)
-    ft, fp = external_fixes(log)
-    s = np.full(len(t), np.nan)
-    if len(ft) == 0:  # nothing to anchor on: along-track from 0
-        return Belief(t, d.copy(), "dead_reckoned")
-    t0 = int(t[0])
-    for a in anchors_ns:
-        j = int(np.searchsorted(ft, a, side="left"))
-        if j >= len(ft):
-            continue
-        ta = int(ft[j])
-        da = float(np.interp(rel_s(np.array([ta]), t0), rel_s(t, t0), d)[0])
-        seg = t >= ta
-        s[seg] = float(fp[j]) + d[seg] - da
-    first = np.isfinite(s)
-    if not first.any():
-        s = d + float(fp[0])
-    else:
-        s[~first] = s[first][0] - (d[first][0] - d[~first])
-    return Belief(t, s, "dead_reckoned")
+    """1-D s = s0 + ∫u dt, anchored on the first valid external fix at or after the first
+    anchor time and re-anchored the same way at each later one (the approach starts)."""
+    dr = DeadReckoning.of(log)
+    s = dr.first(anchors_ns[0])
+    if len(dr.fix_t_ns):
+        for a in anchors_ns[1:]:
+            dr.reanchor(s, a)
+    return Belief(dr.t_ns, s, "dead_reckoned")
 
 
 def fit_se2(src: F64, dst: F64) -> tuple[float, F64, float]:

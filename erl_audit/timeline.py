@@ -68,7 +68,8 @@ def _approaches(
     if belief.dims != 1 or not bars:
         return belief, [0], [-1]
     s_hat = belief.at(ticks)
-    anchors = [int(log["odometry"].t_ns[0])] if belief.source == "dead_reckoned" else []
+    dr = m.DeadReckoning.of(log) if belief.source == "dead_reckoned" else None
+    s = belief.pos.copy()
     starts: list[int] = []
     bar_of: list[int] = []
     first_bar, from_tick = 0, 0
@@ -76,12 +77,11 @@ def _approaches(
         b, a = nxt
         starts.append(a)
         bar_of.append(b)
-        if anchors and a > 0:
-            anchors.append(int(ticks[a]))
-            belief = m.dead_reckon_1d(log, anchors)
-            s_hat = belief.at(ticks)
+        if dr is not None and a > 0:
+            dr.reanchor(s, int(ticks[a]))  # the tail only: O(n) per approach
+            s_hat = m.Belief(belief.t_ns, s, belief.source).at(ticks)
         first_bar, from_tick = b + 1, a
-    return belief, starts, bar_of
+    return m.Belief(belief.t_ns, s, belief.source), starts, bar_of
 
 
 def compute(log: DriveLog, config: AuditConfig) -> Computed:
