@@ -1,4 +1,4 @@
-"""The epistemic integrity monitor, spec v1 (DESIGN §3–§4), over whole arrays.
+"""The epistemic integrity monitor, spec v1.1 (DESIGN §3–§4), over whole arrays.
 
 Every function here is pure: it takes arrays or a DriveLog and returns new arrays; none
 loops over ticks or samples in Python (loops run over sensors and approaches only).
@@ -145,29 +145,59 @@ def external_fixes(log: DriveLog) -> tuple[I64, F64]:
     return t_all[order], p_all[order]
 
 
+@dataclass(frozen=True)
+class DeadReckoning:
+    """What a dead-reckoned 1-D belief is built from: ∫u dt at the odometry samples and the
+    valid external fixes it anchors on."""
+
+    t_ns: I64
+    dist_m: F64
+    fix_t_ns: I64
+    fix_s_m: F64
+
+    @classmethod
+    def of(cls, log: DriveLog) -> DeadReckoning:
+        t, d = cumulative_distance(log)
+        ft, fp = external_fixes(log)
+        return cls(t, d, ft, fp)
+
+    def first(self, anchor_ns: int) -> F64:
+        """s anchored on the first valid fix at or after ``anchor_ns``, extrapolated back
+        by ∫u dt before that fix (along-track from 0 when there is no fix at all; anchored
+        on the first fix when none comes at or after ``anchor_ns``)."""
+        d = self.dist_m
+        if not len(self.fix_t_ns):
+            return d.copy()
+        s = np.full(len(d), np.nan)
+        self.reanchor(s, anchor_ns)
+        ok = np.isfinite(s)
+        if not ok.any():
+            return d + float(self.fix_s_m[0])
+        s[~ok] = s[ok][0] - (d[ok][0] - d[~ok])
+        return s
+
+    def reanchor(self, s: F64, anchor_ns: int) -> None:
+        """Re-anchor ``s`` in place from the first valid fix at or after ``anchor_ns`` on
+        (nothing changes when there is no such fix)."""
+        j = int(np.searchsorted(self.fix_t_ns, anchor_ns, side="left"))
+        if j >= len(self.fix_t_ns):
+            return
+        ta = int(self.fix_t_ns[j])
+        t0 = int(self.t_ns[0])
+        da = float(np.interp(rel_s(np.array([ta]), t0), rel_s(self.t_ns, t0), self.dist_m)[0])
+        seg = self.t_ns >= ta
+        s[seg] = float(self.fix_s_m[j]) + self.dist_m[seg] - da
+
+
 def dead_reckon_1d(log: DriveLog, anchors_ns: list[int]) -> Belief:
-    """1-D s = s0 + ∫u dt, re-anchored on the first valid external fix at or after each
-    anchor time (the approach starts)."""
-    t, d = cumulative_distance(log)
-    ft, fp = external_fixes(log)
-    s = np.full(len(t), np.nan)
-    if len(ft) == 0:  # nothing to anchor on: along-track from 0
-        return Belief(t, d.copy(), "dead_reckoned")
-    t0 = int(t[0])
-    for a in anchors_ns:
-        j = int(np.searchsorted(ft, a, side="left"))
-        if j >= len(ft):
-            continue
-        ta = int(ft[j])
-        da = float(np.interp(rel_s(np.array([ta]), t0), rel_s(t, t0), d)[0])
-        seg = t >= ta
-        s[seg] = float(fp[j]) + d[seg] - da
-    first = np.isfinite(s)
-    if not first.any():
-        s = d + float(fp[0])
-    else:
-        s[~first] = s[first][0] - (d[first][0] - d[~first])
-    return Belief(t, s, "dead_reckoned")
+    """1-D s = s0 + ∫u dt, anchored on the first valid external fix at or after the first
+    anchor time and re-anchored the same way at each later one (the approach starts)."""
+    dr = DeadReckoning.of(log)
+    s = dr.first(anchors_ns[0])
+    if len(dr.fix_t_ns):
+        for a in anchors_ns[1:]:
+            dr.reanchor(s, a)
+    return Belief(dr.t_ns, s, "dead_reckoned")
 
 
 def fit_se2(src: F64, dst: F64) -> tuple[float, F64, float]:
@@ -238,32 +268,42 @@ def aligned_odometry_2d(
 # --------------------------------------------------------------------------- approaches
 
 
-def approach_segments(s_hat: F64 | None, bars: tuple[StopBar, ...], config: AuditConfig) -> I64:
-    """Approach index per tick: approach b starts approach_m before bar b (and not before
-    the vehicle has passed bar b−1), the first at the log start; each runs until the next
-    starts."""
-    if s_hat is None or not bars:
-        return np.zeros(0 if s_hat is None else len(s_hat), dtype=np.int64)
-    n = len(s_hat)
-    seg = np.zeros(n, dtype=np.int64)
-    start = 0
-    for b in range(1, len(bars)):
-        reach = np.maximum(bars[b].s_m - config.approach_m, bars[b - 1].s_m)
-        after = np.nonzero(s_hat[start:] >= reach)[0]
-        if not len(after):
+def next_approach(
+    s_hat: F64, bars: tuple[StopBar, ...], first_bar: int, from_tick: int, config: AuditConfig
+) -> tuple[int, int] | None:
+    """The next approach at or after tick ``from_tick``, to a bar at or after ``first_bar``:
+    (bar index, start tick), or None when the belief never reaches one (DESIGN §3).
+
+    The approach to bar b starts at the first tick with ŝ ≥ D_b − approach_m (the first tick
+    of the search when the belief is already nearer), and not before ŝ has passed bar b−1;
+    of several bars reached at the same tick (bars already behind), the last one is the
+    approach's bar."""
+    found: tuple[int, int] | None = None
+    start = from_tick
+    for b in range(first_bar, len(bars)):
+        reach = bars[b].s_m - config.approach_m
+        if b > 0:
+            reach = max(reach, bars[b - 1].s_m)
+        hit = np.nonzero(s_hat[start:] >= reach)[0]
+        if not len(hit) or (found is not None and int(hit[0]) > 0):
             break
-        start = start + int(after[0])
-        seg[start:] = b
+        start += int(hit[0])
+        found = (b, start)
+    return found
+
+
+def approach_segments(starts: list[int], n: int) -> I64:
+    """Approach index per tick from the approaches' first ticks: −1 before the first
+    approach (ticks that belong to none), k from the start of approach k to the next."""
+    seg = np.full(n, -1, dtype=np.int64)
+    for k, a in enumerate(starts):
+        seg[a:] = k
     return seg
 
 
-def segment_bounds(seg: I64) -> list[tuple[int, int]]:
-    if not len(seg):
-        return []
-    cuts = np.nonzero(np.diff(seg))[0] + 1
-    starts = np.concatenate([[0], cuts])
-    stops = np.concatenate([cuts, [len(seg)]])
-    return [(int(a), int(b)) for a, b in zip(starts, stops, strict=True)]
+def segment_bounds(starts: list[int], n: int) -> list[tuple[int, int]]:
+    """[first, stop) tick ranges of the approaches that start at ``starts``."""
+    return [(a, b) for a, b in zip(starts, [*starts[1:], n], strict=True)] if starts else []
 
 
 # --------------------------------------------------------------------------- sampling
@@ -396,17 +436,29 @@ def green_windows(rows: Table) -> tuple[F64, F64, I64]:
     cycles = np.cumsum(g_start_flag)
     y_start_flag = yellow & ~np.concatenate([[False], yellow[:-1]])
     y_run = np.maximum.accumulate(np.where(y_start_flag, idx, -1))
-    # the last green run's start, as seen from a yellow
-    green_began = np.where(run_start >= 0, tf[np.clip(run_start, 0, None)], -np.inf)
+    # red: the next green starts no earlier than now: [max(now, likely | min | now), open]
+    red_end = np.where(np.isfinite(likely), likely, np.where(np.isfinite(lo), lo, tf))
+    red_start = np.maximum(tf, red_end)
+    # a green is dated like the premise (§4): from the end the preceding red announced (the
+    # latest red message since the last green or yellow, with a known end), else from its
+    # first message; never later than that first message (a green that came early began
+    # when it was first reported)
+    last_red = np.maximum.accumulate(np.where(red, idx, -1))
+    last_gy = np.maximum.accumulate(np.where(green | yellow, idx, -1))
+    prev_red = np.concatenate([[-1], last_red[:-1]])
+    prev_gy = np.concatenate([[-1], last_gy[:-1]])
+    j = np.clip(prev_red, 0, None)
+    announced = (prev_red > prev_gy) & (np.isfinite(likely) | np.isfinite(lo))[j]
+    dated = np.where(announced, np.minimum(red_start[j], tf), tf)
+    # the start of the last green run, as seen from a green or a yellow
+    green_began = np.where(run_start >= 0, dated[np.clip(run_start, 0, None)], -np.inf)
     g_s = np.full(n, np.nan)
     g_e = np.full(n, np.nan)
     # green: [start of this green, likely | max | open]
     g_s[green] = green_began[green]
     ge_green = np.where(np.isfinite(likely), likely, np.where(np.isfinite(hi), hi, np.inf))
     g_e[green] = ge_green[green]
-    # red: the next green starts no earlier than now: [max(now, likely | min | now), open]
-    red_end = np.where(np.isfinite(likely), likely, np.where(np.isfinite(lo), lo, tf))
-    g_s[red] = np.maximum(tf, red_end)[red]
+    g_s[red] = red_start[red]
     g_e[red] = np.inf
     # yellow: the green that began at its run start ended when the yellow began
     g_s[yellow] = green_began[yellow]
@@ -481,8 +533,6 @@ def spat_state(
                 m = np.where(cycle > c0, m[in_c0[-1]], m)
             m = np.where(np.arange(len(m)) >= j0, m, 0.0)
             timing = np.where(have, m[safe], 0.0)
-            if s_hat is not None and bar is not None:
-                timing = np.where(s_hat < bar.s_m, timing, 0.0)
     # prediction of the phase at the ETA
     green_at_eta = np.zeros(n, dtype=bool)
     if s_hat is not None and bar is not None:
