@@ -11,8 +11,8 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 
-from erl_audit.audit import audit
 from erl_audit.config import SPEC_VERSION, AuditConfig
+from erl_audit.engine import audit
 from erl_audit.findings import SEVERITY_TABLE, bound_classes, severity, severity_table_markdown
 from erl_audit.model import NO_TIME, DriveLog, LogMeta, Plan, Route, StopBar
 from erl_audit.result import AUTH_ECO, AUTH_FALLBACK, FINDING_KINDS, Finding
