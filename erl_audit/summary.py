@@ -75,6 +75,10 @@ class LogSummary:
     config_sha256: str = ""
     generated_at: str = ""
     job_s: float = 0.0
+    #: what the recorded drive did on the headline approach (beside the gated figures above)
+    recorded_clearance_m: float | None = None
+    recorded_ran_red: bool | None = None
+    recorded_min_gap_m: float | None = None
 
     def count(self, kind: str) -> int:
         return dict(self.counts).get(kind, 0)
@@ -136,7 +140,8 @@ def approach_rows(audit: Mapping[str, Any]) -> list[dict[str, Any]]:
         gated = cf if use_cf else rec
         bar = ap["stop_bar"]
         avail = ap["availability"]
-        rec_hazard = _hazard(rec, g_min)
+        # one fact, one derivation: the recorded_hazard finding (DESIGN §5) decides
+        rec_hazard = counts["recorded_hazard"] > 0
         rows.append(
             {
                 "approach": k,
@@ -272,6 +277,9 @@ def summarize_audit(
         config_sha256=config_sha256(man["config"]),
         generated_at=str(man.get("generated_at", "")),
         job_s=job_s,
+        recorded_clearance_m=None if head is None else head["recorded_clearance_m"],
+        recorded_ran_red=None if head is None else bool(head["recorded_ran_red"]),
+        recorded_min_gap_m=None if head is None else head["recorded_min_gap_m"],
     )
 
 

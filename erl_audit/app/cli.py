@@ -201,28 +201,33 @@ def _fmt(v: float | None, spec: str, na: str = "N/A") -> str:
 
 
 def table_i(rows: Sequence[LogSummary]) -> str:
-    """The summary in the shape of the paper's Table I, one row per log file."""
+    """The summary in the shape of the paper's Table I, one row per log file: the trigger,
+    the ERL-gated clearance and energy (labelled: recorded when the vehicle was gated, else
+    the counterfactual), and beside them what the recorded drive did."""
     w = max([28, *(len(Path(r.path).name) for r in rows)])
     head = (
-        f"{'log':<{w}} {'scenario':<9} {'trigger [s]':>11} {'clear. [m]':>10} "
-        f"{'energy [kJ]':>11}  {'from':<14} verdict"
+        f"{'log':<{w}} {'scenario':<9} {'trigger [s]':>11} {'gated clear. [m]':>16} "
+        f"{'gated E [kJ]':>12}  {'gated from':<14} {'recorded clear. [m]':>19} "
+        f"{'ran red':>7} {'min gap [m]':>11}  verdict"
     )
     lines = [head, "-" * len(head)]
     for r in rows:
         name = Path(r.path).name
         if r.error:
-            lines.append(
-                f"{name:<{w}} {'':<9} {'':>11} {'':>10} {'':>11}  {'':<14} ERROR: {r.error}"
-            )
+            lines.append(f"{name:<{w}} ERROR: {r.error}")
             continue
+        red = "" if r.recorded_ran_red is None else "ran red" if r.recorded_ran_red else "no"
         lines.append(
             f"{name:<{w}} {r.scenario[:9]:<9} {_fmt(r.trigger_s, '.1f'):>11} "
-            f"{_fmt(r.clearance_m, '.1f'):>10} {_fmt(r.energy_kj, '.1f'):>11}  {r.gated_from:<14} {r.verdict}"
+            f"{_fmt(r.clearance_m, '.1f'):>16} {_fmt(r.energy_kj, '.1f'):>12}  {r.gated_from:<14} "
+            f"{_fmt(r.recorded_clearance_m, '.1f'):>19} {red:>7} "
+            f"{_fmt(r.recorded_min_gap_m, '.1f', '-'):>11}  {r.verdict}"
         )
     lines.append("")
     lines.append(
-        "trigger: first τ < τ_safe while the belief is before the stop bar; clearance and energy "
-        "of the ERL-gated drive ('recorded' when the vehicle was gated, else the counterfactual)."
+        "trigger: first τ < τ_safe while the belief is before the stop bar. gated: the ERL-gated "
+        "drive ('recorded' when the vehicle was gated, else the counterfactual); recorded: what "
+        "the logged drive did (clearance > 0: halted before the bar)."
     )
     return "\n".join(lines)
 
