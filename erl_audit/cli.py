@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from erl_audit.app.diff import add_diff_parser, run_diff
 from erl_audit.errors import ErlAuditError, UsageError
 from erl_audit.fleet import LogSummary
 
@@ -208,6 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_monitor(pw)
     pw.add_argument("-o", "--out", type=Path, default=Path("sweep_out"))
     _add_execution(pw)
+    add_diff_parser(sub)
     return parser
 
 
@@ -687,6 +689,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "view": cmd_view,
     "config": cmd_config,
     "sweep": cmd_sweep,
+    "diff": run_diff,
 }
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import re
+from collections.abc import Mapping
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -72,6 +73,15 @@ def approach_dict(ap: ApproachResult, start_ns: int) -> dict[str, Any]:
         "time_to_alert_s": ap.time_to_alert_s,
         "position_source": ap.position_source,
     }
+
+
+def input_fingerprint(audit: Mapping[str, Any]) -> str:
+    """What identifies the input bytes of an ``audit.json`` dictionary: ``input.sha256``, else
+    (a large MCAP whose unneeded chunks were not read) ``extra.input_fingerprint``; "" when
+    neither is recorded."""
+    man = audit.get("manifest") or {}
+    sha = (man.get("input") or {}).get("sha256")
+    return str(sha or (man.get("extra") or {}).get("input_fingerprint") or "")
 
 
 def finding_dict(f: Finding, start_ns: int) -> dict[str, Any]:

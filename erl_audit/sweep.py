@@ -15,6 +15,7 @@ imports readers).
 from __future__ import annotations
 
 import itertools
+import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
@@ -147,6 +148,21 @@ APPROACH_KEYS: tuple[str, ...] = (
     "cf_energy_kj",
     "energy_delta_kj",
     "gated_clearance_m",
+    "time_below_tau_safe_s",
+    "recorded_clearance_m",
+    "gated_from",
+    "gated_energy_kj",
+)
+#: per-finding values kept in a row's ``findings_json`` (what ``erl-audit diff`` compares)
+FINDING_KEYS: tuple[str, ...] = (
+    "kind",
+    "severity",
+    "approach",
+    "t_start_ns",
+    "t_end_ns",
+    "t_start_s",
+    "t_end_s",
+    "sentence",
 )
 
 
@@ -175,14 +191,31 @@ class SweepLogResult:
 def sweep_log(log: DriveLog, base: AuditConfig, points: Sequence[Point]) -> list[dict[str, Any]]:
     """Audit ``log`` at every grid point; one row per point and approach."""
     from erl_audit.audit import audit
-    from erl_audit.fleet import approach_rows
-    from erl_audit.output import result_dict
+    from erl_audit.fleet import approach_rows, finding_rows
+    from erl_audit.output import input_fingerprint, result_dict
 
     rows: list[dict[str, Any]] = []
     for i, pt in enumerate(points):
         d = result_dict(audit(log, base.with_values(**pt)))
+        found = [{k: f[k] for k in FINDING_KEYS} for f in finding_rows(d)]
+        facts = {
+            "verdict": d["verdict"],
+            "input_sha256": input_fingerprint(d) or None,
+            "tool_version": d["manifest"].get("tool_version"),
+        }
         for ap in approach_rows(d):
-            rows.append({"point": i, **pt, **{k: ap[k] for k in APPROACH_KEYS}})
+            k = ap["approach"]
+            # whole-log findings (approach -1) go with approach 0, as the finding counts do
+            mine = [f for f in found if f["approach"] == k or (k == 0 and f["approach"] == -1)]
+            rows.append(
+                {
+                    "point": i,
+                    **pt,
+                    **{key: ap[key] for key in APPROACH_KEYS},
+                    **facts,
+                    "findings_json": json.dumps(mine, sort_keys=True, ensure_ascii=False),
+                }
+            )
     return rows
 
 
@@ -297,6 +330,10 @@ def sweep_detail_table(results: Sequence[SweepLogResult], points: Sequence[Point
         "cf_energy_kj": f,
         "energy_delta_kj": f,
         "gated_clearance_m": f,
+        "time_below_tau_safe_s": f,
+        "recorded_clearance_m": f,
+        "gated_from": s,
+        "gated_energy_kj": f,
     }
     cols = [
         ("point", i32),
@@ -305,6 +342,10 @@ def sweep_detail_table(results: Sequence[SweepLogResult], points: Sequence[Point
         ("vehicle_id", s),
         ("source_path", s),
         *((k, types.get(k, b)) for k in APPROACH_KEYS),
+        ("verdict", s),
+        ("input_sha256", s),
+        ("tool_version", s),
+        ("findings_json", s),
     ]
     recs = [
         {"log_id": r.log_id, "vehicle_id": r.vehicle_id or None, "source_path": r.path, **row}

@@ -1,0 +1,178 @@
+"""``diff.html``: the self-contained page of ``erl-audit diff`` (what changed between two
+audits of the same logs), in the style of the audit report.
+
+The page is rendered from the ``diff.json`` document and, for every changed approach whose
+two timelines exist, an :class:`Overlay` of the two trust traces (old and new τ against
+τ_safe, both revocation times marked). It shares the report's stylesheet
+(``templates/_report.css``), its table-sorting script and its Content-Security-Policy
+(:data:`reports.html.CSP`: no network, the one inline script allowed by its sha256).
+Every string from a log goes through jinja2's autoescaping or :func:`reports.svg.esc`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from markupsafe import Markup
+
+from reports import svg
+from reports.html import _SORT_JS, CSP, S_TAU, S_TAU_SAFE, _env
+from reports.svg import Axes, Style
+
+F64 = npt.NDArray[np.float64]
+
+__all__ = ["Overlay", "overlay_svg", "render_diff_html", "write_diff_html"]
+
+S_TAU_OLD = Style("#7f7f7f", 2.2, "6 3")
+S_TAU_SAFE_OLD = Style("#e08214", 1.6, "3 3")
+S_REV_OLD = Style("#7f7f7f", 1.2, "2 3")
+S_REV_NEW = Style("#000000", 1.2, "5 3")
+
+#: the page's banner for the diff's worst status (classes of the report's verdict box)
+BANNER = {
+    "regression": ("FAIL", "REGRESSION", "At least one regression (see the rule in the README)."),
+    "changed": ("REVIEW", "CHANGED", "Verdicts or triggers changed, without a regression."),
+    "other": ("PASS", "CHANGED", "Only metrics, findings or manifests changed."),
+    "same": ("PASS", "NO CHANGE", "Every matched log is unchanged."),
+}
+
+
+@dataclass(frozen=True)
+class Overlay:
+    """The two trust traces of one approach (seconds since the log start)."""
+
+    elem_id: str
+    log: str
+    approach: int
+    t_old: F64
+    tau_old: F64
+    t_new: F64
+    tau_new: F64
+    tau_safe_old: float | None
+    tau_safe_new: float | None
+    revocation_old_s: float | None
+    revocation_new_s: float | None
+
+
+def _tau_at(t: F64, tau: F64, at: float) -> float:
+    if not len(t):
+        return math.nan
+    i = int(np.clip(np.searchsorted(t, at, side="right") - 1, 0, len(t) - 1))
+    return float(tau[i])
+
+
+def overlay_svg(ov: Overlay) -> str:
+    """Old and new τ of one approach against τ_safe, with both revocation times."""
+    ts = [x for x in (ov.t_old, ov.t_new) if len(x)]
+    lo = min((float(x[0]) for x in ts), default=0.0)
+    hi = max((float(x[-1]) for x in ts), default=1.0)
+    ax = Axes(
+        x_domain=(lo, max(hi, lo + 1e-3)),
+        y_domain=(0.0, 1.05),
+        title=f"Trust τ, approach {ov.approach + 1}: old and new audit",
+        x_label="time since the log start [s]",
+        y_label="τ",
+        svg_id=ov.elem_id,
+        height=300,
+    )
+    same_bar = ov.tau_safe_old == ov.tau_safe_new
+    if ov.tau_safe_new is not None:
+        text = f"τ_safe = {ov.tau_safe_new:g}" if same_bar else f"new τ_safe = {ov.tau_safe_new:g}"
+        ax.hline(
+            ov.tau_safe_new, S_TAU_SAFE, label="τ_safe" if same_bar else "new τ_safe", text=text
+        )
+    if ov.tau_safe_old is not None and not same_bar:
+        ax.hline(
+            ov.tau_safe_old,
+            S_TAU_SAFE_OLD,
+            label="old τ_safe",
+            text=f"old τ_safe = {ov.tau_safe_old:g}",
+        )
+    ax.line(*svg.break_gaps(ov.t_old, ov.tau_old, 1.0), S_TAU_OLD, label="old τ")
+    ax.line(*svg.break_gaps(ov.t_new, ov.tau_new, 1.0), S_TAU, label="new τ")
+    for which, at, t, tau, style, shape in (
+        ("old", ov.revocation_old_s, ov.t_old, ov.tau_old, S_REV_OLD, "square"),
+        ("new", ov.revocation_new_s, ov.t_new, ov.tau_new, S_REV_NEW, "diamond"),
+    ):
+        if at is None:
+            continue
+        ax.vline(at, style, label=f"{which} revocation")
+        ax.marker(
+            at,
+            _tau_at(t, tau, at),
+            shape=shape,
+            fill=style.stroke,
+            title=f"{which} audit: first recomputed revocation at {at:.1f} s",
+            text=f"{which} {at:.1f} s",
+            elem_id=f"{ov.elem_id}-rev-{which}",
+        )
+    return ax.render(aria_label=f"old and new trust of {ov.log}, approach {ov.approach + 1}")
+
+
+def _cell(v: Any, digits: int = 3) -> str:
+    if v is None:
+        return "N/A"
+    if isinstance(v, float):
+        return f"{v:.{digits}f}".rstrip("0").rstrip(".") if math.isfinite(v) else "N/A"
+    return str(v)
+
+
+def render_diff_html(doc: Mapping[str, Any], overlays: Sequence[Overlay] = ()) -> str:
+    """The page for one ``diff.json`` document."""
+    summary = doc["summary"]
+    worst = next((s for s in BANNER if summary.get(s)), "same")
+    if worst == "same" and (summary["only_old"] or summary["only_new"]):
+        worst = "other"
+    figs: dict[tuple[str, int], Markup] = {
+        (o.log, o.approach): Markup(overlay_svg(o)) for o in overlays
+    }
+    changed = [lg for lg in doc["logs"] if lg["status"] != "same"]
+    details = []
+    for n, lg in enumerate(changed):
+        aps = []
+        for a in lg["approaches"]:
+            if not a["changed"]:
+                continue
+            aps.append(
+                {
+                    "index": a["index"],
+                    "present": a["present"],
+                    "changes": a["changes"],
+                    "findings": a["findings"],
+                    "figure": figs.get((lg["name"], a["index"])),
+                }
+            )
+        details.append({"id": f"log-{n + 1}", "log": lg, "approaches": aps})
+    banner_cls, banner_word, banner_line = BANNER[worst]
+    html: str = (
+        _env()
+        .get_template("diff.html.j2")
+        .render(
+            csp=CSP,
+            script=Markup(_SORT_JS),
+            title=f"erl-audit diff — {doc['old']['spec']} → {doc['new']['spec']}",
+            doc=doc,
+            summary=summary,
+            banner_cls=banner_cls,
+            banner_word=banner_word,
+            banner_line=banner_line,
+            details=details,
+            regs=[(d, r) for d in details for r in d["log"]["regressions"]],
+            cell=_cell,
+        )
+    )
+    return html
+
+
+def write_diff_html(doc: Mapping[str, Any], overlays: Sequence[Overlay], path: str | Path) -> Path:
+    """Write :func:`render_diff_html` to ``path`` (parent folders created)."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(render_diff_html(doc, overlays), encoding="utf-8")
+    return p
