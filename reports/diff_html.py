@@ -29,7 +29,9 @@ F64 = npt.NDArray[np.float64]
 
 __all__ = ["Overlay", "overlay_svg", "render_diff_html", "write_diff_html"]
 
-S_TAU_OLD = Style("#7f7f7f", 2.2, "6 3")
+#: the old trace is wide and light, drawn under the new one: where they coincide it shows
+#: as a grey halo around the black line
+S_TAU_OLD = Style("#a6a6a6", 5.0, "", 0.9)
 S_TAU_SAFE_OLD = Style("#e08214", 1.6, "3 3")
 S_REV_OLD = Style("#7f7f7f", 1.2, "2 3")
 S_REV_NEW = Style("#000000", 1.2, "5 3")
@@ -84,16 +86,9 @@ def overlay_svg(ov: Overlay) -> str:
     same_bar = ov.tau_safe_old == ov.tau_safe_new
     if ov.tau_safe_new is not None:
         text = f"τ_safe = {ov.tau_safe_new:g}" if same_bar else f"new τ_safe = {ov.tau_safe_new:g}"
-        ax.hline(
-            ov.tau_safe_new, S_TAU_SAFE, label="τ_safe" if same_bar else "new τ_safe", text=text
-        )
+        ax.hline(ov.tau_safe_new, S_TAU_SAFE, label=text, text=text)
     if ov.tau_safe_old is not None and not same_bar:
-        ax.hline(
-            ov.tau_safe_old,
-            S_TAU_SAFE_OLD,
-            label="old τ_safe",
-            text=f"old τ_safe = {ov.tau_safe_old:g}",
-        )
+        ax.hline(ov.tau_safe_old, S_TAU_SAFE_OLD, label=f"old τ_safe = {ov.tau_safe_old:g}")
     ax.line(*svg.break_gaps(ov.t_old, ov.tau_old, 1.0), S_TAU_OLD, label="old τ")
     ax.line(*svg.break_gaps(ov.t_new, ov.tau_new, 1.0), S_TAU, label="new τ")
     for which, at, t, tau, style, shape in (
@@ -112,15 +107,16 @@ def overlay_svg(ov: Overlay) -> str:
             text=f"{which} {at:.1f} s",
             elem_id=f"{ov.elem_id}-rev-{which}",
         )
+    if np.array_equal(ov.t_old, ov.t_new) and np.array_equal(
+        ov.tau_old, ov.tau_new, equal_nan=True
+    ):
+        ax.text(ax.left + 8, ax.bottom - 8, "the two τ traces coincide", data=False)
     return ax.render(aria_label=f"old and new trust of {ov.log}, approach {ov.approach + 1}")
 
 
-def _cell(v: Any, digits: int = 3) -> str:
-    if v is None:
-        return "N/A"
-    if isinstance(v, float):
-        return f"{v:.{digits}f}".rstrip("0").rstrip(".") if math.isfinite(v) else "N/A"
-    return str(v)
+def _cell(v: Any) -> str:
+    """A manifest value exactly as recorded ("(none)": not recorded)."""
+    return "(none)" if v is None else str(v)
 
 
 def render_diff_html(doc: Mapping[str, Any], overlays: Sequence[Overlay] = ()) -> str:

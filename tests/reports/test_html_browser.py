@@ -170,3 +170,53 @@ def test_hostile_strings_fire_no_dialog(
         page.screenshot(path=str(ARTIFACTS / "report_hostile.png"), full_page=False)
     finally:
         ctx.close()
+
+
+@pytest.mark.slow
+def test_diff_page_opens_offline_with_the_overlays(
+    browser: Any, tmp_path: Path, sample_audits: tuple[Path, Path]
+) -> None:
+    """``erl-audit diff`` of the sample logs at τ_safe 0.45 and 0.5: diff.html opens with no
+    console error and no request, and every overlay draws both trust traces and both
+    revocation times."""
+    import json
+
+    from erl_audit import cli
+
+    out = tmp_path / "diff"
+    assert cli.main(["diff", *map(str, sample_audits), "-o", str(out)]) == 1
+    doc = json.loads((out / "diff.json").read_text(encoding="utf-8"))
+    path = out / "diff.html"
+    ctx, page, w = _open(browser, path)
+    try:
+        assert w.errors == []
+        assert [c for c in w.console if c.startswith(("error", "warning"))] == []
+        assert w.requests == [path.as_uri()]
+        assert page.locator(".verdict .word").inner_text() == "REGRESSION"
+        changed = [lg for lg in doc["logs"] if lg["status"] != "same"]
+        assert page.locator("#changed-table tbody tr").count() == len(changed) > 0
+        # one overlay per changed approach (every sample log has one approach and a timeline)
+        figs = page.locator("svg[id^='overlay-']")
+        assert figs.count() == sum(1 for lg in changed for a in lg["approaches"] if a["changed"])
+        for i in range(figs.count()):
+            svg = figs.nth(i)
+            box = svg.bounding_box()
+            assert box is not None and box["width"] > 600 and box["height"] > 200
+            n_paths = svg.evaluate(
+                "s => Array.from(s.querySelectorAll('path')).filter(p => p.getTotalLength() > 20).length"
+            )
+            assert n_paths >= 4  # old τ, new τ, τ_safe, a revocation line
+        # the S1 figure marks both revocation times (one per audit)
+        s1 = next(lg for lg in changed if lg["name"] == "S1_eco_only")
+        n = changed.index(s1) + 1
+        for which in ("old", "new"):
+            assert page.locator(f"#overlay-{n}-1-rev-{which}").count() == 1
+        # sorting works under the CSP (the report's hashed script ran)
+        page.locator("#changed-table th", has_text="log").click()
+        first = page.locator("#changed-table tbody tr td:nth-child(1)").first.inner_text()
+        assert first == min(lg["name"] for lg in changed)
+        ARTIFACTS.mkdir(exist_ok=True)
+        page.screenshot(path=str(ARTIFACTS / "diff_sample.png"), full_page=False)
+        assert w.requests == [path.as_uri()] and w.dialogs == []
+    finally:
+        ctx.close()
