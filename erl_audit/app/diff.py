@@ -203,6 +203,7 @@ def _read_fleet(root: Path) -> tuple[list[LogAudit], list[str]]:
                     verdict="ERROR",
                     error=str(r["error"] or "could not be audited"),
                     findings=None,
+                    partial=True,  # no manifest to compare
                 )
             )
             continue
@@ -935,13 +936,19 @@ def _json_safe(v: Any) -> Any:
 
 
 def _first_change(d: LogDiff, key: str) -> str:
+    """``key`` of the first approach where it changed (``old → new``, the ``→`` spaced), of
+    the first approach on one side only (``N/A`` on the other), else its unchanged value."""
     for a in d.approaches:
         for c in a.changes:
             if c.field == key:
                 return c.text.split(" (")[0].removesuffix(" s")
+        if a.present != "both":
+            v = (a.old or a.new or {}).get(key)
+            shown = _fmt(v, _digits_s(v)).replace("-", "−")
+            return f"{shown} → N/A" if a.present == "old" else f"N/A → {shown}"
     a0 = next((a.new or a.old for a in d.approaches), None)
     v = None if a0 is None else a0.get(key)
-    return _fmt(v, _digits_s(v)) if v is None or isinstance(v, int | float) else str(v)
+    return _fmt(v, _digits_s(v)).replace("-", "−")
 
 
 def _finding_counts(d: LogDiff) -> str:

@@ -364,3 +364,28 @@ def test_matching_fingerprint_then_path_then_log_id() -> None:
         ("D__csv", "D__csv", "log_id"),
     ]
     assert [e.key for e in only_old] == ["E"] and [e.key for e in only_new] == ["F"]
+
+
+@pytest.mark.slow
+def test_a_log_that_fails_in_the_new_audit_is_a_regression(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    for name in ("S3_eco_only.mcap", "S5_eco_only.mcap"):
+        shutil.copy(SAMPLES / name, logs / name)
+    args = ["audit", str(logs), "--no-rrd", "--no-html", "--jobs", "1", "-o"]
+    assert cli.main([*args, str(tmp_path / "o1")]) == cli.EXIT_FINDINGS
+    old = json.loads((tmp_path / "o1" / "S5_eco_only" / "audit.json").read_text(encoding="utf-8"))
+    (logs / "S5_eco_only.mcap").write_bytes(b"not an mcap file")
+    cli.main([*args, str(tmp_path / "o2")])
+    capsys.readouterr()
+    code, printed, doc = _run_diff(capsys, tmp_path / "o1", tmp_path / "o2", tmp_path / "d")
+    assert code == 1
+    (lg,) = [lg for lg in doc["logs"] if lg["status"] != "same"]
+    assert lg["matched_by"] == "path" and lg["new"]["verdict"] == "ERROR" and lg["new"]["error"]
+    assert [r["rule"] for r in lg["regressions"]] == ["verdict_worse"]
+    assert lg["manifest"] == []  # a failed audit has no manifest to compare
+    (a,) = lg["approaches"]
+    assert a["present"] == "old"
+    assert f"{old['verdict']}→ERROR" in printed
