@@ -144,7 +144,9 @@ def render_diff_html(doc: Mapping[str, Any], overlays: Sequence[Overlay] = ()) -
                     "figure": figs.get((lg["name"], a["index"])),
                 }
             )
-        details.append({"id": f"log-{n + 1}", "log": lg, "approaches": aps})
+        common = {c["text"] for c in doc["common_manifest"]}
+        own = [c for c in lg["manifest"] if c["text"] not in common]
+        details.append({"id": f"log-{n + 1}", "log": lg, "approaches": aps, "manifest": own})
     banner_cls, banner_word, banner_line = BANNER[worst]
     html: str = (
         _env()
@@ -160,6 +162,7 @@ def render_diff_html(doc: Mapping[str, Any], overlays: Sequence[Overlay] = ()) -
             banner_line=banner_line,
             details=details,
             regs=[(d, r) for d in details for r in d["log"]["regressions"]],
+            notes=list(dict.fromkeys([*doc["old"]["notes"], *doc["new"]["notes"]])),
             cell=_cell,
         )
     )
