@@ -562,22 +562,31 @@ def _fspan(f: Mapping[str, Any]) -> str:
     return f"{_fmt(f['t_start_s'], _digits_s(f['t_start_s']))}–{_fmt(f['t_end_s'], _digits_s(f['t_end_s']))} s"
 
 
+def _finding_text(status: str, x: Mapping[str, Any] | None, y: Mapping[str, Any] | None) -> str:
+    f = y if x is None else x
+    if f is None:
+        return ""
+    if x is None or y is None:
+        return f"{'+' if x is None else '−'} {f['kind']} ({f['severity']}, {_fspan(f)})"
+    if status == "severity":
+        return f"{f['kind']} {x['severity']} → {y['severity']} ({_fspan(x)} → {_fspan(y)})"
+    return f"{f['kind']} moved {_fspan(x)} → {_fspan(y)}"
+
+
 def diff_findings(
     old: Sequence[Mapping[str, Any]], new: Sequence[Mapping[str, Any]], approach: int
 ) -> list[FindingChange]:
     """Findings of one scope matched by kind and overlapping interval (largest overlap first);
     unmatched ones are added or removed, matched ones report a severity change or a move."""
-    out: list[FindingChange] = []
+    found: list[tuple[str, Mapping[str, Any] | None, Mapping[str, Any] | None]] = []
     for kind in sorted({f["kind"] for f in old} | {f["kind"] for f in new}):
         a = [f for f in old if f["kind"] == kind]
         b = [f for f in new if f["kind"] == kind]
         cands = sorted(
-            (
-                (-ov, abs(int(x["t_start_ns"]) - int(y["t_start_ns"])), i, j)
-                for i, x in enumerate(a)
-                for j, y in enumerate(b)
-                if (ov := _overlap(x, y)) is not None
-            )
+            (-ov, abs(int(x["t_start_ns"]) - int(y["t_start_ns"])), i, j)
+            for i, x in enumerate(a)
+            for j, y in enumerate(b)
+            if (ov := _overlap(x, y)) is not None
         )
         used_a: set[int] = set()
         used_b: set[int] = set()
@@ -588,42 +597,15 @@ def diff_findings(
             used_b.add(j)
             x, y = a[i], b[j]
             if x["severity"] != y["severity"]:
-                out.append(
-                    FindingChange(
-                        "severity",
-                        kind,
-                        approach,
-                        x,
-                        y,
-                        f"{kind} {x['severity']} → {y['severity']} ({_fspan(x)} → {_fspan(y)})",
-                    )
-                )
+                found.append(("severity", x, y))
             elif (x["t_start_ns"], x["t_end_ns"]) != (y["t_start_ns"], y["t_end_ns"]):
-                out.append(
-                    FindingChange(
-                        "moved", kind, approach, x, y, f"{kind} moved {_fspan(x)} → {_fspan(y)}"
-                    )
-                )
-        for i, x in enumerate(a):
-            if i not in used_a:
-                out.append(
-                    FindingChange(
-                        "removed",
-                        kind,
-                        approach,
-                        x,
-                        None,
-                        f"− {kind} ({x['severity']}, {_fspan(x)})",
-                    )
-                )
-        for j, y in enumerate(b):
-            if j not in used_b:
-                out.append(
-                    FindingChange(
-                        "added", kind, approach, None, y, f"+ {kind} ({y['severity']}, {_fspan(y)})"
-                    )
-                )
-    return out
+                found.append(("moved", x, y))
+        found += [("removed", x, None) for i, x in enumerate(a) if i not in used_a]
+        found += [("added", None, y) for j, y in enumerate(b) if j not in used_b]
+    return [
+        FindingChange(st, str((y or x or {})["kind"]), approach, x, y, _finding_text(st, x, y))
+        for st, x, y in found
+    ]
 
 
 def _scope(findings: tuple[Mapping[str, Any], ...] | None, k: int) -> list[Mapping[str, Any]]:
@@ -904,7 +886,9 @@ def diff_document(diff: Diff) -> dict[str, Any]:
         "only_old": [_log_ref(e) for e in diff.only_old],
         "only_new": [_log_ref(e) for e in diff.only_new],
     }
-    safe: dict[str, Any] = _json_safe(doc)
+    from erl_audit.output import _clean
+
+    safe: dict[str, Any] = _clean(doc)
     return safe
 
 
@@ -920,16 +904,6 @@ def summary_counts(diff: Diff) -> dict[str, Any]:
         "regressions": diff.regressions,
         "any_change": diff.any_change,
     }
-
-
-def _json_safe(v: Any) -> Any:
-    if isinstance(v, Mapping):
-        return {str(k): _json_safe(x) for k, x in v.items()}
-    if isinstance(v, list | tuple):
-        return [_json_safe(x) for x in v]
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
 
 
 # --------------------------------------------------------------------------- text outputs
