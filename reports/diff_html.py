@@ -128,7 +128,7 @@ def render_diff_html(doc: Mapping[str, Any], overlays: Sequence[Overlay] = ()) -
     figs: dict[tuple[str, int], Markup] = {
         (o.log, o.approach): Markup(overlay_svg(o)) for o in overlays
     }
-    changed = [lg for lg in doc["logs"] if lg["status"] != "same"]
+    changed = [lg for lg in doc["logs"] if lg["listed"]]
     details = []
     for n, lg in enumerate(changed):
         aps = []
@@ -162,6 +162,9 @@ def render_diff_html(doc: Mapping[str, Any], overlays: Sequence[Overlay] = ()) -
             banner_line=banner_line,
             details=details,
             regs=[(d, r) for d in details for r in d["log"]["regressions"]],
+            shared_only=sum(
+                1 for lg in doc["logs"] if lg["status"] == "other" and not lg["listed"]
+            ),
             notes=list(dict.fromkeys([*doc["old"]["notes"], *doc["new"]["notes"]])),
             cell=_cell,
         )

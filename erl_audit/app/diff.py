@@ -851,6 +851,7 @@ def diff_document(diff: Diff) -> dict[str, Any]:
                 "name": d.name,
                 "status": d.status,
                 "row": log_row(d),
+                "listed": listed(d, diff.common),
                 "decision_changed": d.decision_changed,
                 "matched_by": d.matched_by,
                 "old": _log_ref(d.old),
@@ -953,8 +954,24 @@ def log_row(d: LogDiff) -> dict[str, str]:
     }
 
 
+def listed(d: LogDiff, common: Sequence[Change]) -> bool:
+    """Whether a log gets a row: it differs in more than the manifest changes every matched
+    log shares (those are printed once, above the rows)."""
+    own = [c for c in d.manifest if c not in common]
+    return d.status != "same" and (d.status != "other" or bool(own) or _has_changes(d))
+
+
+def _has_changes(d: LogDiff) -> bool:
+    return bool(d.log_findings) or any(a.changed for a in d.approaches)
+
+
 def _rows(diff: Diff) -> list[tuple[str, ...]]:
-    return [(d.name, *log_row(d).values()) for d in diff.logs if d.status != "same"]
+    return [(d.name, *log_row(d).values()) for d in diff.logs if listed(d, diff.common)]
+
+
+def _shared_only(diff: Diff) -> str:
+    n = sum(1 for d in diff.logs if d.status == "other" and not listed(d, diff.common))
+    return f"{n} log(s) differ only in the manifest changes every log shares" if n else ""
 
 
 def _summary_lines(diff: Diff) -> list[str]:
@@ -991,6 +1008,8 @@ def terminal_summary(diff: Diff) -> str:
         lines.append("")
         for r in [head, *rows]:
             lines.append("  ".join(c.ljust(w[i]) for i, c in enumerate(r)).rstrip())
+    if _shared_only(diff):
+        lines.append(_shared_only(diff))
     for d in diff.logs:
         own = [c.text for c in d.manifest if c not in diff.common]
         if own:
@@ -1021,7 +1040,9 @@ def diff_markdown(diff: Diff) -> str:
             out.append("| " + " | ".join(_md(x) for x in r) + " |")
         out.append("")
     else:
-        out += ["No change.", ""]
+        out += ["No change.", ""] if not diff.any_change else []
+    if _shared_only(diff):
+        out += [_shared_only(diff) + ".", ""]
     regs = [(d, r) for d in diff.logs for r in d.regressions]
     if regs:
         out.append("### Regressions")

@@ -193,7 +193,7 @@ def test_diff_page_opens_offline_with_the_overlays(
         assert [c for c in w.console if c.startswith(("error", "warning"))] == []
         assert w.requests == [path.as_uri()]
         assert page.locator(".verdict .word").inner_text() == "REGRESSION"
-        changed = [lg for lg in doc["logs"] if lg["status"] != "same"]
+        changed = [lg for lg in doc["logs"] if lg["listed"]]
         assert page.locator("#changed-table tbody tr").count() == len(changed) > 0
         # one overlay per changed approach (every sample log has one approach and a timeline)
         figs = page.locator("svg[id^='overlay-']")

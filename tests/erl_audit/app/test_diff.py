@@ -206,6 +206,9 @@ def test_mismatched_tool_versions_are_reported(
         ("tool_version", "0.0.1", __version__)
     ]
     assert f"tool_version 0.0.1 → {__version__}" in printed
+    # with one log the change is shared by every log: printed once, the log counted, not listed
+    assert not lg["listed"] and doc["common_manifest"] == lg["manifest"]
+    assert "1 log(s) differ only in the manifest changes every log shares" in printed
 
 
 @pytest.mark.slow
