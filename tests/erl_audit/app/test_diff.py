@@ -15,6 +15,7 @@ import pytest
 
 from erl_audit import __version__, cli
 from erl_audit.app.diff import (
+    STATUSES,
     LogAudit,
     compare_value,
     diff_findings,
@@ -92,9 +93,15 @@ def test_diff_lists_exactly_the_logs_whose_verdict_or_trigger_changed(
     assert all(lg["old"]["key"] == lg["new"]["key"] for lg in doc["logs"])
     assert set(doc["decision_changed"]) == want
     assert {lg["name"] for lg in doc["logs"] if lg["decision_changed"]} == want
-    # the printed table has one row per changed log, and names every decision change
-    for k in want:
-        assert any(line.startswith(f"{k} ") for line in printed.splitlines()), k
+    # the printed table: one row per listed log, in the document's order, worst first
+    listed = [lg["name"] for lg in doc["logs"] if lg["listed"]]
+    assert want <= set(listed)
+    rows = [
+        line.split()[0] for line in printed.splitlines() if line.split()[:1] in [[k] for k in old]
+    ]
+    assert rows == listed
+    ranks = [STATUSES.index(lg["status"]) for lg in doc["logs"]]
+    assert ranks == sorted(ranks)
     # the configuration change is reported once, for every log
     assert doc["common_manifest"] == [
         {
