@@ -19,13 +19,15 @@ if TYPE_CHECKING:
 __version__ = "0.1.0"
 
 
-def __getattr__(name: str) -> Any:
-    """``erl_audit.audit`` loads the monitor on first use, so ``import erl_audit`` stays cheap."""
-    if name == "audit":
-        from erl_audit.engine import audit
+if not TYPE_CHECKING:  # mypy sees the import above, so a mistyped name is still an error
 
-        return audit
-    raise AttributeError(f"module 'erl_audit' has no attribute {name!r}")
+    def __getattr__(name: str) -> Any:
+        """``erl_audit.audit`` loads the monitor on first use: ``import erl_audit`` stays cheap."""
+        if name == "audit":
+            from erl_audit.engine import audit
+
+            return audit
+        raise AttributeError(f"module 'erl_audit' has no attribute {name!r}")
 
 
 __all__ = [

@@ -17,6 +17,7 @@ import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from erl_audit.app.diff import add_diff_parser, run_diff
 from erl_audit.app.exit_codes import EXIT_FINDINGS, EXIT_INPUT, EXIT_INTERNAL, EXIT_OK
 from erl_audit.app.pipeline import (
     AuditOptions,
@@ -193,6 +194,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_monitor(pw)
     pw.add_argument("-o", "--out", type=Path, default=Path("sweep_out"))
     _add_execution(pw)
+    add_diff_parser(sub)
     return parser
 
 
@@ -434,6 +436,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "view": cmd_view,
     "config": cmd_config,
     "sweep": cmd_sweep,
+    "diff": run_diff,
 }
 
 
