@@ -21,6 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from erl_audit.config import AuditConfig
+from erl_audit.evidence import build_evidence
 from erl_audit.model import DriveLog, LogMeta, Route, StopBar, Table
 from erl_audit.result import TIMELINE_COLUMNS, AuditResult, Finding
 from reports.rerun_log import write_rrd
@@ -70,7 +71,8 @@ def _synthetic(log: DriveLog, seed: int = 1) -> AuditResult:
         Finding("data_quality", "minor", int(t[k]), int(t[k]) + NS, -1, f"gap {k}")
         for k in range(0, n, n // 20)
     )
-    return AuditResult(log, AuditConfig(), Table(cols), (), findings, "REVIEW", {})
+    ev = build_evidence(log, AuditConfig(), t, (1,))
+    return AuditResult(AuditConfig(), Table(cols), (), findings, "REVIEW", {}, ev)
 
 
 def main() -> None:

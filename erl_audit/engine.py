@@ -13,6 +13,7 @@ import numpy as np
 
 from erl_audit import __version__
 from erl_audit.config import SPEC_VERSION, AuditConfig
+from erl_audit.evidence import build_evidence, effective_max_age_s
 from erl_audit.findings import build_findings, verdict_of
 from erl_audit.metrics import approach_results
 from erl_audit.model import DriveLog
@@ -66,14 +67,17 @@ def audit(log: DriveLog, config: AuditConfig | None = None) -> AuditResult:
         "config": cfg.to_dict(),
         "extra": {k: v for k, v in log.meta.extra.items()},
     }
+    max_age = effective_max_age_s(log, cfg)
+    max_age.update({k: t.max_age_ns / 1e9 for k, t in c.sensors.items()})
+    evidence = build_evidence(log, cfg, c.timeline.t_ns, c.groups, max_age)
     return AuditResult(
-        log=log,
         config=cfg,
         timeline=c.timeline,
         approaches=approaches,
         findings=findings,
         verdict=verdict_of(findings),
         manifest=manifest,
+        evidence=evidence,
         semantic_available=c.semantic_available,
         notes=tuple(notes),
     )

@@ -1,4 +1,5 @@
-"""Machine-readable outputs of one audit: ``audit.json`` and ``timeline.parquet`` (DESIGN §8).
+"""Machine-readable outputs of one audit: ``audit.json``, ``timeline.parquet`` and
+``evidence.parquet`` (DESIGN §8; read back by :mod:`erl_audit.artifacts`).
 
 ``audit.json`` has a versioned schema (:data:`SCHEMA_VERSION`). It is deterministic: the
 same input and config give the same bytes apart from ``manifest.generated_at``.
@@ -17,10 +18,17 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from erl_audit.evidence import evidence_table
 from erl_audit.result import ApproachResult, AuditResult, DriveMetrics, Finding
 
 SCHEMA_VERSION = "1"
 NS = 1_000_000_000
+
+#: how ``audit.json`` numbers approaches (written into it as ``approach_index``)
+APPROACH_INDEX = (
+    "approaches[].index and findings[].approach count from 0 (-1: the whole log); "
+    "every human-facing output (report, Rerun) shows index + 1 ('approach 1' is index 0)"
+)
 
 
 def safe_id(log_id: str) -> str:
@@ -91,16 +99,22 @@ def finding_dict(f: Finding, start_ns: int) -> dict[str, Any]:
 
 def result_dict(result: AuditResult) -> dict[str, Any]:
     start = result.start_ns
-    log = result.log
+    ev = result.evidence
+    groups = list(ev.signal_groups) + [None] * len(result.approaches)
     out: dict[str, Any] = _clean(
         {
             "schema_version": SCHEMA_VERSION,
-            "log_id": log.meta.log_id,
+            "log_id": ev.log_id,
             "verdict": result.verdict,
             "manifest": result.manifest,
-            "approaches": [approach_dict(a, start) for a in result.approaches],
+            "approach_index": APPROACH_INDEX,
+            "approaches": [
+                {**approach_dict(a, start), "signal_group": groups[i]}
+                for i, a in enumerate(result.approaches)
+            ],
+            "availability_max_age_s": dict(ev.max_age_s),
             "findings": [finding_dict(f, start) for f in result.findings],
-            "data_quality": [asdict(q) for q in log.quality],
+            "data_quality": [asdict(q) for q in ev.quality],
             "semantic_available": result.semantic_available,
             "notes": list(result.notes),
             "counts": {
@@ -131,7 +145,7 @@ def timeline_table(result: AuditResult) -> pa.Table:
     cols = {name: pa.array(np.asarray(v)) for name, v in result.timeline.items()}
     meta = {
         b"erl_audit.schema_version": SCHEMA_VERSION.encode(),
-        b"log_id": result.log.meta.log_id.encode(),
+        b"log_id": result.log_id.encode(),
     }
     return pa.table(cols).replace_schema_metadata(meta)
 
@@ -142,10 +156,18 @@ def write_timeline_parquet(result: AuditResult, path: str | Path) -> Path:
     return p
 
 
+def write_evidence_parquet(result: AuditResult, path: str | Path) -> Path:
+    p = Path(path)
+    pq.write_table(evidence_table(result.evidence), p, compression="zstd")
+    return p
+
+
 def write_core_outputs(result: AuditResult, out_dir: str | Path) -> Path:
-    """Write ``audit.json`` and ``timeline.parquet`` into ``out_dir/<log_id>/``."""
-    folder = Path(out_dir) / safe_id(result.log.meta.log_id)
+    """Write ``audit.json``, ``timeline.parquet`` and ``evidence.parquet`` into
+    ``out_dir/<log_id>/``."""
+    folder = Path(out_dir) / safe_id(result.log_id)
     folder.mkdir(parents=True, exist_ok=True)
     write_audit_json(result, folder / "audit.json")
     write_timeline_parquet(result, folder / "timeline.parquet")
+    write_evidence_parquet(result, folder / "evidence.parquet")
     return folder

@@ -17,7 +17,8 @@ from typing import Literal
 import numpy as np
 
 from erl_audit.config import AuditConfig
-from erl_audit.model import DriveLog, StopBar, Table
+from erl_audit.evidence import Evidence
+from erl_audit.model import StopBar, Table
 
 Severity = Literal["info", "minor", "major", "critical"]
 SEVERITIES: tuple[Severity, ...] = ("info", "minor", "major", "critical")
@@ -147,20 +148,32 @@ class ApproachResult:
 
 @dataclass
 class AuditResult:
-    log: DriveLog
+    """One audit. It does not hold the log: what the reports plot besides the timeline is
+    in :attr:`evidence`, so a result loaded back from its artifacts
+    (:func:`erl_audit.artifacts.load_result`) renders the same reports."""
+
     config: AuditConfig
     timeline: Table
     approaches: tuple[ApproachResult, ...]
     findings: tuple[Finding, ...]
     verdict: Verdict
     manifest: dict[str, object]
+    evidence: Evidence
     #: which external sensors / indicators the log allowed to be computed
     semantic_available: bool = True
     notes: tuple[str, ...] = ()
 
     @property
     def start_ns(self) -> int:
-        return self.log.start_ns
+        return self.evidence.start_ns
+
+    @property
+    def end_ns(self) -> int:
+        return self.evidence.end_ns
+
+    @property
+    def log_id(self) -> str:
+        return self.evidence.log_id
 
     def seconds(self, t_ns: int | np.ndarray) -> float | np.ndarray:
         """Seconds since the log start (display only)."""

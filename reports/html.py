@@ -229,9 +229,9 @@ def _spat_green_window(result: AuditResult, at_ns: int) -> tuple[float | None, f
     """(planned green start, green start per the latest SPaT at ``at_ns``), in log seconds,
     read from the recorded plan and SPaT messages (display only)."""
     clock = _Clock(result.start_ns)
-    plan = result.log.meta.plan
+    plan = result.evidence.plan
     g0 = clock.s(plan.green_start_ns) if plan and plan.green_start_ns is not None else None
-    spat = result.log.get("spat")
+    spat = result.evidence.get("spat")
     g = None
     if spat is not None and len(spat):
         i = int(np.searchsorted(spat.t_ns, at_ns, side="right")) - 1
@@ -314,7 +314,7 @@ def _attribution_text(att: Attribution, result: AuditResult, at_ns: int) -> Mark
     elif src == "lead":
         a_l = _value(vals, "lead_accel_mps2", "a_lead_mps2")
         gap = _value(vals, "gap_m")
-        lead = result.log.get("lead")
+        lead = result.evidence.get("lead")
         if lead is not None and len(lead) and (a_l is None or gap is None):
             j = max(int(np.searchsorted(lead.t_ns, at_ns, side="right")) - 1, 0)
             gap = float(lead.f("gap_m")[j]) if gap is None else gap
@@ -674,7 +674,7 @@ def _time_axes(
 ) -> Axes:
     clock = _Clock(result.start_ns)
     t = clock.arr(result.timeline.t_ns) if len(result.timeline) else np.zeros(1)
-    t_end = max(float(t[-1]) if len(t) else 1.0, clock.s(result.log.end_ns))
+    t_end = max(float(t[-1]) if len(t) else 1.0, clock.s(result.end_ns))
     return Axes(
         x_domain=(0.0, max(t_end, 1e-3)),
         y_domain=y_domain,
@@ -776,7 +776,7 @@ def _fig_positions(result: AuditResult) -> _Figure | None:
     clock = _Clock(result.start_ns)
     tl = result.timeline
     n = len(tl)
-    log = result.log
+    log = result.evidence
     t = clock.arr(tl.t_ns)
     if log.frame == "2d":
         return _fig_plan_view(result)
@@ -789,7 +789,7 @@ def _fig_positions(result: AuditResult) -> _Figure | None:
     for sr in (truth, gnss, lidar):
         if sr is not None:
             vals.append(sr.v)
-    bars = log.stop_bars()
+    bars = log.stop_bars
     lo, hi = svg.finite_range(*vals, include=[b.s_m for b in bars])
     ax = _time_axes(
         result,
@@ -826,7 +826,7 @@ def _fig_positions(result: AuditResult) -> _Figure | None:
 
 
 def _fig_plan_view(result: AuditResult) -> _Figure | None:
-    log = result.log
+    log = result.evidence
     tl = result.timeline
     n = len(tl)
     xs = _col(tl, "x_hat_m", n)
@@ -871,8 +871,8 @@ def _fig_speed(result: AuditResult) -> _Figure:
     n = len(tl)
     t = clock.arr(tl.t_ns)
     u = _col(tl, "u_mps", n)
-    lead = result.log.get("lead")
-    truth = result.log.get("truth")
+    lead = result.evidence.get("lead")
+    truth = result.evidence.get("truth")
     vals = [u]
     lead_s = None
     if lead is not None:
@@ -1252,37 +1252,23 @@ def _fig_integrity(result: AuditResult) -> _Figure | None:
     return _Figure("fig-integrity", "Integrity diagram", cap, Markup(ax.render()))
 
 
-def _age_ok(
-    tick_ns: npt.NDArray[np.int64], sample_ns: npt.NDArray[np.int64], max_age_s: float
-) -> npt.NDArray[np.bool_]:
-    i = np.searchsorted(sample_ns, tick_ns, side="right") - 1
-    last = sample_ns[np.maximum(i, 0)]
-    return (i >= 0) & ((tick_ns - last) <= round(max_age_s * 1e9))
-
-
 def _fig_availability(result: AuditResult, rows: Sequence[_FindingRow]) -> _Figure:
     cfg = result.config
     clock = _Clock(result.start_ns)
     tl = result.timeline
     n = len(tl)
     t = clock.arr(tl.t_ns)
-    log = result.log
+    log = result.evidence
     lanes: list[tuple[str, list[tuple[npt.NDArray[np.bool_], str, str, str]]]] = []
     dark = "#3a3a3a"
     for name, col in (("GNSS", "delta_gnss_m"), ("LiDAR", "delta_lidar_m")):
         lanes.append((name, [(np.isfinite(_col(tl, col, n)), dark, "", "available")]))
-    spat = log.get("spat")
-    if spat is not None:
-        lanes.append(
-            ("SPaT", [(_age_ok(tl.t_ns, spat.t_ns, cfg.stale_after_s), dark, "", "available")])
-        )
-    else:
-        lanes.append(("SPaT", []))
-    lead = log.get("lead")
-    if lead is not None:
-        lanes.append(
-            ("lead", [(_age_ok(tl.t_ns, lead.t_ns, cfg.max_age_lead_s), dark, "", "available")])
-        )
+    for name, flag in (("SPaT", "spat_available"), ("lead", "lead_available")):
+        avail = log.get(flag)
+        if avail is not None:
+            lanes.append((name, [(np.asarray(avail["active"], dtype=bool), dark, "", "available")]))
+        elif name == "SPaT":
+            lanes.append(("SPaT", []))
     pr = log.get("priority")
     if pr is not None:
         ip = np.searchsorted(pr.t_ns, tl.t_ns, side="right") - 1
@@ -1389,7 +1375,7 @@ def _manifest_rows(
     cfg_rows = [(k, _fmtv(v)) for k, v in result.config.to_dict().items()]
     cmap = man.pop("channel_map", None)
     if not isinstance(cmap, Mapping):
-        cmap = result.log.meta.channel_map
+        cmap = result.evidence.channel_map
     chan_rows = [(str(k), str(v)) for k, v in cmap.items()]
     man.pop("config", None)
     rows: list[tuple[str, str]] = []
@@ -1427,7 +1413,7 @@ def _figures(result: AuditResult, rows: Sequence[_FindingRow]) -> list[_Figure]:
 
 def render_report(result: AuditResult) -> str:
     """The HTML audit and incident report of one audited log, as one self-contained page."""
-    meta = result.log.meta
+    meta = result.evidence
     clock = _Clock(result.start_ns)
     rows = _finding_rows(result)
     empty = len(result.timeline) == 0
@@ -1448,23 +1434,23 @@ def render_report(result: AuditResult) -> str:
             "" if q.t_start_ns is None else f"{clock.s(q.t_start_ns):.1f}",
             "" if q.t_end_ns is None else f"{clock.s(q.t_end_ns):.1f}",
         )
-        for q in result.log.quality
+        for q in meta.quality
     ]
     man_rows, cfg_rows, chan_rows = _manifest_rows(result)
-    duration = (result.log.end_ns - result.log.start_ns) / 1e9
+    duration = (meta.end_ns - meta.start_ns) / 1e9
     facts = [
         ("log id", meta.log_id),
         ("vehicle", meta.vehicle_id or "—"),
         ("scenario / variant", " / ".join(x for x in (meta.scenario, meta.variant) if x) or "—"),
         ("source", meta.source_path or "—"),
         ("input sha256", meta.source_sha256 or "—"),
-        ("log start", _utc(result.log.start_ns)),
+        ("log start", _utc(meta.start_ns)),
         (
             "duration",
             f"{duration:.1f} s ({len(result.timeline)} audit ticks of {result.config.dt_s:g} s)",
         ),
-        ("position frame", "1-D along-track" if result.log.frame == "1d" else "2-D local ENU"),
-        ("channels", ", ".join(f"{k} ({len(v)})" for k, v in result.log.channels.items())),
+        ("position frame", "1-D along-track" if meta.frame == "1d" else "2-D local ENU"),
+        ("channels", ", ".join(f"{k} ({v})" for k, v in meta.channel_rows.items())),
     ]
     worst = [f for f in result.findings if SEVERITY_RANK[f.severity] >= SEVERITY_RANK["major"]]
     worst.sort(key=lambda f: (-SEVERITY_RANK[f.severity], f.t_start_ns))

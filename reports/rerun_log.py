@@ -2,7 +2,7 @@
 
 This is the only module of erl-audit that imports ``rerun``. It reads an
 :class:`~erl_audit.result.AuditResult` and never recomputes anything: audit values come
-from ``result.timeline`` (one row per tick), sensor streams from ``result.log`` channels
+from ``result.timeline`` (one row per tick), sensor streams from ``result.evidence`` (the artifact ``evidence.parquet``)
 at their own timestamps. Everything is sent as columns (``send_columns``); styles
 (names, colours, widths) are logged once as static data.
 
@@ -12,7 +12,7 @@ files of a fleet can be opened side by side in one viewer (``erl-audit view OUT_
 Timelines (both on every time-varying entity):
 
 - ``time``: absolute log time (timestamp, ns precision);
-- ``t_rel``: duration since the log start (``result.log.start_ns``, the earliest
+- ``t_rel``: duration since the log start (``result.start_ns``, the earliest
   timestamp among the channels read), the seconds the HTML report shows.
 
 Entity layout:
@@ -45,9 +45,11 @@ lidar, truth}``                     two series ``x``/``y`` (2-D logs); the belie
                                     reckoned); GNSS/LiDAR samples with ``valid`` false
                                     are omitted
 ``world/speed``                     odometry ``speed_mps`` (else the timeline's u)
-``world/signal/phase``              SPaT phase code of the audited signal group:
+``world/signal/phase``              SPaT phase code of the audited signal group
+                                    (the first approach's; the monitor's choice):
                                     0 red, 1 yellow, 2 green, 3 dark, 4 unknown
-``world/signal/group_<g>``          the same for every other signal group, if any
+``world/signal/group_<g>``          the same for the group of a later approach, if
+                                    it audits another one
 ``world/map/{belief, gnss, lidar,   the drive on a map, one point per sample (at most
 truth}``                            one per tick period, 0.1 s). WGS84
                                     (``rr.GeoPoints``, a map view) when a channel has
@@ -252,9 +254,9 @@ def _grpc_url(url: str) -> str:
 
 
 def _recording(result: AuditResult, recording_id: str | None) -> rr.RecordingStream:
-    rid = recording_id if recording_id is not None else result.log.meta.log_id
+    rid = recording_id if recording_id is not None else result.log_id
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=rid)
-    rec.send_recording_name(result.log.meta.log_id)
+    rec.send_recording_name(result.log_id)
     return rec
 
 
@@ -369,7 +371,7 @@ def _log_findings(rec: rr.RecordingStream, result: AuditResult) -> None:
     levels = []
     for i in order:
         f = findings[i]
-        where = "whole log" if f.approach < 0 else f"approach {f.approach}"
+        where = "whole log" if f.approach < 0 else f"approach {f.approach + 1}"
         texts.append(f"{f.kind} ({f.severity}, {where}): {f.sentence}")
         levels.append(LEVEL_OF_SEVERITY.get(f.severity, "INFO"))
     rec.send_columns(
@@ -388,11 +390,11 @@ def _valid_rows(table: Table) -> Table:
 
 def _belief_table(result: AuditResult) -> Table | None:
     """The log's belief channel, else the audited belief at the ticks (dead reckoning)."""
-    belief = result.log.get("belief")
+    belief = result.evidence.get("belief")
     if belief is not None:
         return belief
     tl = result.timeline
-    if result.log.frame == "1d" and "s_hat_m" in tl:
+    if result.evidence.frame == "1d" and "s_hat_m" in tl:
         return Table({"t_ns": tl.t_ns, "s_m": tl["s_hat_m"]})
     if "x_hat_m" in tl and "y_hat_m" in tl:
         return Table({"t_ns": tl.t_ns, "x_m": tl["x_hat_m"], "y_m": tl["y_hat_m"]})
@@ -405,7 +407,7 @@ def _position_tables(result: AuditResult) -> dict[str, Table]:
     if belief is not None:
         out["belief"] = belief
     for name in ("gnss", "lidar", "truth"):
-        table = result.log.get(name)
+        table = result.evidence.get(name)
         if table is not None:
             out[name] = _valid_rows(table)
     return out
@@ -425,7 +427,7 @@ def _log_world(rec: rr.RecordingStream, result: AuditResult) -> None:
             xy = np.stack([table.f("x_m"), table.f("y_m")], axis=1)
             _scalars(rec, entity, table.t_ns, xy, start, drop_nan=True)
 
-    odo = result.log.get("odometry")
+    odo = result.evidence.get("odometry")
     if odo is not None:
         t_u, u = odo.t_ns, odo.f("speed_mps")
     elif "u_mps" in result.timeline:
@@ -436,10 +438,10 @@ def _log_world(rec: rr.RecordingStream, result: AuditResult) -> None:
         _style(rec, "world/speed", "speed [m/s]", _COLORS["speed"])
         _scalars(rec, "world/speed", t_u, u, start, drop_nan=True)
 
-    spat = result.log.get("spat")
+    spat = result.evidence.get("spat")
     if spat is not None and len(spat):
         groups = np.asarray(spat["signal_group"], dtype=np.int64)
-        primary = _primary_group(result, groups)
+        primary = next((g for g in result.evidence.signal_groups if g is not None), None)
         codes = _phase_codes(np.asarray(spat["phase"]))
         for g in np.unique(groups):
             entity = "world/signal/phase" if g == primary else f"world/signal/group_{int(g)}"
@@ -455,19 +457,6 @@ def _phase_codes(phases: npt.NDArray[Any]) -> _F64:
     return codes
 
 
-def _primary_group(result: AuditResult, groups: _I64) -> int:
-    """The audited signal group: the first stop bar's, else the configured one, else the commonest."""
-    route = result.log.meta.route
-    if route is not None:
-        for bar in route.sorted_bars():
-            if bar.signal_group is not None and np.any(groups == bar.signal_group):
-                return int(bar.signal_group)
-    if result.config.signal_group >= 0 and np.any(groups == result.config.signal_group):
-        return int(result.config.signal_group)
-    values, counts = np.unique(groups, return_counts=True)
-    return int(values[int(np.argmax(counts))])
-
-
 # --------------------------------------------------------------------------- map
 
 
@@ -479,12 +468,7 @@ class _Track:
 
 def _along_to_xy(result: AuditResult, s: _F64) -> _F64:
     """1-D along-track positions to local (x, y): along the centerline when there is one."""
-    route = result.log.meta.route
-    line = (
-        np.asarray(route.centerline_xy_m, dtype=np.float64)
-        if route is not None
-        else np.zeros((0, 2))
-    )
+    line = np.asarray(result.evidence.centerline_xy_m, dtype=np.float64).reshape(-1, 2)
     if line.ndim == 2 and len(line) >= 2:
         arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(line, axis=0).T))])
         return np.stack([np.interp(s, arc, line[:, 0]), np.interp(s, arc, line[:, 1])], axis=1)
@@ -500,14 +484,13 @@ def _local_xy(result: AuditResult, table: Table) -> _F64 | None:
 
 
 def _has_centerline(result: AuditResult) -> bool:
-    route = result.log.meta.route
-    return route is not None and len(route.centerline_xy_m) >= 2
+    return len(result.evidence.centerline_xy_m) >= 2
 
 
 def _enu_to_geo(result: AuditResult, xy: _F64) -> _F64:
     import pymap3d
 
-    origin = result.log.meta.geo_origin
+    origin = result.evidence.geo_origin
     assert origin is not None
     lat, lon, _ = pymap3d.enu2geodetic(
         xy[:, 0], xy[:, 1], np.zeros(len(xy)), origin[0], origin[1], origin[2]
@@ -521,8 +504,8 @@ _MapTracks = tuple[Literal["geo", "local"], dict[str, _Track]]
 def _map_tracks(result: AuditResult) -> _MapTracks:
     tables = _position_tables(result)
     start, period = result.start_ns, round(result.config.dt_s * 1e9)
-    origin_ok = result.log.meta.geo_origin is not None and (
-        result.log.frame == "2d" or _has_centerline(result)
+    origin_ok = result.evidence.geo_origin is not None and (
+        result.evidence.frame == "2d" or _has_centerline(result)
     )
     geo: dict[str, _Track] = {}
     for name, table in tables.items():
@@ -594,12 +577,12 @@ def _log_map(rec: rr.RecordingStream, result: AuditResult, map_tracks: _MapTrack
                 ),
                 static=True,
             )
-    bars = result.log.stop_bars()
+    bars = result.evidence.stop_bars
     if bars:
         s = np.array([b.s_m for b in bars], dtype=np.float64)
         labels = [b.name or f"stop bar {b.s_m:.0f} m" for b in bars]
         xy = _along_to_xy(result, s)
-        if mode == "geo" and result.log.meta.geo_origin is not None and _has_centerline(result):
+        if mode == "geo" and result.evidence.geo_origin is not None and _has_centerline(result):
             rec.log(
                 "world/map/stop_bars",
                 rr.GeoPoints(

@@ -17,6 +17,7 @@ import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from erl_audit.app import report as report_command
 from erl_audit.app.exit_codes import EXIT_FINDINGS, EXIT_INPUT, EXIT_INTERNAL, EXIT_OK
 from erl_audit.app.pipeline import (
     AuditOptions,
@@ -36,6 +37,7 @@ examples:
   erl-audit audit drive.mcap --no-rrd -o out        one log, HTML report and audit.json only
   erl-audit info drive.mcap                         what a log holds and how it will be read
   erl-audit view out/S3_eco_only/audit.rrd          open the trust timeline in Rerun
+  erl-audit report out                              rebuild the reports from the audit outputs
   erl-audit config > my.toml                        the default configuration, to edit
 """
 
@@ -193,6 +195,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_monitor(pw)
     pw.add_argument("-o", "--out", type=Path, default=Path("sweep_out"))
     _add_execution(pw)
+    report_command.add_parser(sub)
     return parser
 
 
@@ -406,10 +409,11 @@ def cmd_view(ns: argparse.Namespace) -> int:
             continue
         import tempfile
 
+        from erl_audit.artifacts import roundtrip
         from erl_audit.engine import audit
         from reports.rerun_log import write_rrd
 
-        result = audit(open_log(p, ns.mapping, ns.route), load_config(ns.config))
+        result = roundtrip(audit(open_log(p, ns.mapping, ns.route), load_config(ns.config)))
         tmp = Path(tempfile.mkdtemp(prefix="erl-audit-view-"))
         rrds.append(write_rrd(result, tmp / "audit.rrd"))
     return run_view(
@@ -429,6 +433,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "view": cmd_view,
     "config": cmd_config,
     "sweep": cmd_sweep,
+    "report": report_command.cmd_report,
 }
 
 

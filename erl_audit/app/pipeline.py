@@ -85,7 +85,7 @@ def summarize(result: Any, path: Path, out_dir: Path) -> LogSummary:
 
 
 #: every output file a log folder can hold
-_OUTPUT_NAMES = ("audit.json", "timeline.parquet", "report.html", "audit.rrd")
+_OUTPUT_NAMES = ("audit.json", "timeline.parquet", "evidence.parquet", "report.html", "audit.rrd")
 
 
 def _wanted_outputs(opts: AuditOptions) -> tuple[str, ...]:
@@ -137,6 +137,20 @@ def _current_audit(
     return aud
 
 
+def write_reports(result: Any, folder: Path, *, html: bool = True, rrd: bool = True) -> None:
+    """Write ``report.html`` and ``audit.rrd`` of an audit loaded from its artifacts
+    (:func:`erl_audit.artifacts.load_result`) into ``folder``: the audit and
+    ``erl-audit report`` call this with the same input, so their files are the same."""
+    if html:
+        from reports.html import write_report
+
+        write_report(result, folder / "report.html")
+    if rrd:
+        from reports.rerun_log import write_rrd
+
+        write_rrd(result, folder / "audit.rrd")
+
+
 def process_log(task: Any, opts: AuditOptions) -> LogSummary:
     """Read, audit and write every output of one log (the unit of work of a fleet run).
 
@@ -149,6 +163,7 @@ def process_log(task: Any, opts: AuditOptions) -> LogSummary:
 
     from erl_audit import __version__
     from erl_audit.app.fleet import write_job_file
+    from erl_audit.artifacts import load_result
     from erl_audit.engine import audit
     from erl_audit.output import result_dict, write_core_outputs
     from erl_audit.summary import config_sha256, summarize_audit
@@ -184,18 +199,11 @@ def process_log(task: Any, opts: AuditOptions) -> LogSummary:
     log = open_log(path, opts.mapping, opts.route)
     result = audit(log, config)
     folder = write_core_outputs(result, task.staging)
-    if opts.html:
-        from reports.html import write_report
-
-        write_report(result, folder / "report.html")
-    if opts.rrd:
-        from reports.rerun_log import write_rrd
-
-        write_rrd(result, folder / "audit.rrd")
+    write_reports(load_result(folder), folder, html=opts.html, rrd=opts.rrd)
     if opts.connect:
         from reports.rerun_log import stream_to
 
-        stream_to(result, opts.connect)
+        stream_to(load_result(folder), opts.connect)
     write_job_file(
         folder,
         {

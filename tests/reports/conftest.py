@@ -18,6 +18,7 @@ import pytest
 from scipy.signal import lfilter
 
 from erl_audit.config import AuditConfig
+from erl_audit.evidence import build_evidence
 from erl_audit.model import DriveLog, LogMeta, Plan, QualityIssue, Route, StopBar, Table
 from erl_audit.result import (
     AUTH_ECO,
@@ -52,15 +53,20 @@ def _ns(t_s: float) -> int:
     return T0_NS + round(t_s * 1e9)
 
 
-def make_s3_result(
+def make_s3_result(**kw: object) -> AuditResult:
+    """The AuditResult of :func:`make_s3_log_result`."""
+    return make_s3_log_result(**kw)[1]  # type: ignore[arg-type]
+
+
+def make_s3_log_result(
     *,
     duration_s: float = 30.0,
     seed: int = 0,
     names: Mapping[str, str] | None = None,
     with_spat: bool = True,
     with_truth: bool = True,
-) -> AuditResult:
-    """An S3-like eco_only AuditResult with ``duration_s / 0.1`` ticks.
+) -> tuple[DriveLog, AuditResult]:
+    """An S3-like eco_only log and its AuditResult with ``duration_s / 0.1`` ticks.
 
     ``names`` overrides strings that come from a log (log_id, vehicle_id, topics, stop bar
     name, sentences), for the escaping tests.
@@ -344,14 +350,14 @@ def make_s3_result(
     }
     if "manifest" in nm:
         manifest["source_note"] = nm["manifest"]
-    return AuditResult(
-        log=log,
+    return log, AuditResult(
         config=cfg,
         timeline=timeline,
         approaches=(approach,),
         findings=tuple(findings),
         verdict="FAIL" if trig_ns is not None else "REVIEW",
         manifest=manifest,
+        evidence=build_evidence(log, cfg, t_ns, (bar.signal_group,)),
         semantic_available=with_spat,
     )
 
@@ -381,6 +387,6 @@ def hostile_result() -> AuditResult:
         }
     )
     # a topic name as a channel-map key too
-    meta = replace(res.log.meta, channel_map={**res.log.meta.channel_map, "lead": p[1]})
-    res.log.meta = meta
+    ev = res.evidence
+    res.evidence = replace(ev, channel_map={**ev.channel_map, "lead": p[1]})
     return res

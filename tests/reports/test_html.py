@@ -336,24 +336,28 @@ def _as_2d(res: AuditResult) -> AuditResult:
     """The fixture turned into a 2-D log without a route (positions on a 30° line)."""
     from dataclasses import replace as dc_replace
 
+    from erl_audit.evidence import build_evidence
     from erl_audit.model import DriveLog
+    from tests.reports.conftest import make_s3_log_result
 
+    src, _ = make_s3_log_result()
     c, s_ = np.cos(np.pi / 6), np.sin(np.pi / 6)
     chans: dict[str, dict[str, np.ndarray]] = {}
-    for name, tb in res.log.channels.items():
+    for name, tb in src.channels.items():
         cols = {k: np.asarray(v) for k, v in tb.items()}
         if "s_m" in cols:
             s = cols.pop("s_m")
             cols["x_m"], cols["y_m"] = s * c, s * s_
         chans[name] = cols
-    log = DriveLog(chans, dc_replace(res.log.meta, route=None), res.log.quality)
+    log = DriveLog(chans, dc_replace(src.meta, route=None), src.quality)
     s_hat = np.asarray(res.timeline["s_hat_m"], dtype=np.float64)
     nan = np.full(len(s_hat), np.nan)
     tl = res.timeline.with_columns(
         x_hat_m=s_hat * c, y_hat_m=s_hat * s_, s_hat_m=nan, dist_to_go_m=nan
     )
     aps = tuple(dc_replace(a, stop_bar=None) for a in res.approaches)
-    return dc_replace(res, log=log, timeline=tl, approaches=aps)
+    ev = build_evidence(log, res.config, tl.t_ns, (None,))
+    return dc_replace(res, evidence=ev, timeline=tl, approaches=aps)
 
 
 def test_two_d_log_gets_a_plan_view_and_no_admissibility_figure(s3_result: AuditResult) -> None:

@@ -22,6 +22,7 @@ from rerun.chunk import RrdReader
 
 from erl_audit.config import AuditConfig
 from erl_audit.errors import InputError, UsageError
+from erl_audit.evidence import build_evidence
 from erl_audit.model import DriveLog, LogMeta, Route, StopBar, Table
 from erl_audit.result import TIMELINE_COLUMNS, AuditResult, Finding
 from reports import rerun_log
@@ -123,14 +124,16 @@ FINDINGS = (
 
 
 def _result(log: DriveLog | None = None) -> AuditResult:
+    log = log if log is not None else _log_1d()
+    timeline = _timeline()
     return AuditResult(
-        log=log if log is not None else _log_1d(),
         config=AuditConfig(),
-        timeline=_timeline(),
+        timeline=timeline,
         approaches=(),
         findings=FINDINGS,
         verdict="FAIL",
         manifest={},
+        evidence=build_evidence(log, AuditConfig(), timeline.t_ns, (1,)),
     )
 
 
@@ -291,7 +294,8 @@ def test_findings_are_events_at_their_onset(data: Any) -> None:
     assert [r[0] for r in f.rows("TextLog:level")] == ["WARN", "CRITICAL"]
     texts = [r[0] for r in f.rows("TextLog:text")]
     assert texts[0] == "data_quality (minor, whole log): GNSS had a 0.5 s gap."
-    assert texts[1].startswith("late_revocation (critical, approach 0): The vehicle kept")
+    # approach index 0 in the result is "approach 1" to a person (as in the HTML)
+    assert texts[1].startswith("late_revocation (critical, approach 1): The vehicle kept")
     assert rerun_log.LEVEL_OF_SEVERITY == {
         "info": "INFO",
         "minor": "WARN",
@@ -430,7 +434,7 @@ def _check_against_result(path: Path, result: AuditResult) -> None:
         e = temporal[entity]
         assert len(e) == len(tl), entity
         np.testing.assert_array_equal(e.times, tl.t_ns, err_msg=entity)
-        np.testing.assert_array_equal(e.rel, tl.t_ns - result.log.start_ns, err_msg=entity)
+        np.testing.assert_array_equal(e.rel, tl.t_ns - result.start_ns, err_msg=entity)
         np.testing.assert_array_equal(
             e.scalars(), np.asarray(tl[column], dtype=np.float64), err_msg=entity
         )
@@ -443,7 +447,8 @@ def _check_against_result(path: Path, result: AuditResult) -> None:
         onsets
     )
     for name in ("belief", "gnss", "truth"):
-        table = result.log[name]
+        table = result.evidence.get(name)
+        assert table is not None
         valid = table.get("valid")
         n = int(np.count_nonzero(valid)) if valid is not None else len(table)
         assert len(temporal[f"world/position/{name}"]) == n
@@ -456,7 +461,7 @@ def test_simulated_scenario_through_the_real_audit(tmp_path: Path) -> None:
     assert len(result.findings) >= 2
     path = rerun_log.write_rrd(result, tmp_path / "S3" / "audit.rrd")
     (rec,) = RrdReader(path).recordings()
-    assert rec.recording_id == result.log.meta.log_id
+    assert rec.recording_id == result.log_id
     _check_against_result(path, result)
 
 
