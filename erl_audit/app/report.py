@@ -96,6 +96,7 @@ def cmd_report(ns: argparse.Namespace) -> int:
             for r in rows:
                 if not r.error:
                     rebuild_log(Path(r.out_dir), html=html, rrd=rrd)
+            rows = fleet_rows(out)  # the outputs each folder now holds
             from reports.fleet_html import write_index
 
             write_index(rows, out / "index.html")
