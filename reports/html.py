@@ -27,7 +27,7 @@ import numpy as np
 import numpy.typing as npt
 from markupsafe import Markup, escape
 
-from erl_audit.model import NO_TIME, Table
+from erl_audit.model import NO_TIME, StopBar, Table
 from erl_audit.result import (
     AUTH_ECO,
     AUTH_FALLBACK,
@@ -51,7 +51,7 @@ __all__ = ["render_report", "write_report"]
 S_BELIEF = Style("#000000", 2.0)
 S_GNSS = Style("#d95f02", 1.2, "1.5 3")
 S_LIDAR = Style("#1b9e77", 1.6, "7 3")
-S_TRUTH = Style("#7570b3", 2.6, "", 0.55)
+S_TRUTH = Style("#7570b3", 2.2, "", 0.9)
 S_STOPBAR = Style("#b2182b", 1.6, "10 4")
 S_TAU = Style("#000000", 2.0)
 S_TAU_SAFE = Style("#b2182b", 1.6, "8 4")
@@ -123,6 +123,19 @@ def _f(v: float | None, digits: int = 1, unit: str = "") -> str:
     if s.startswith("-") and float(s) == 0:
         s = s[1:]
     return f"{s}\u202f{unit}" if unit else s
+
+
+def _compared(v: float, threshold: float, digits: int = 2) -> str:
+    """``v`` with at least ``digits`` decimals and as many more as it takes for the shown
+    number to compare with ``threshold`` as ``v`` does (0.4497 < 0.45 shows "0.4497",
+    never "0.45")."""
+    if not math.isfinite(v):
+        return "n/a"
+    for d in range(digits, 10):
+        shown = float(f"{v:.{d}f}")
+        if (shown < threshold) == (v < threshold) and (shown > threshold) == (v > threshold):
+            return f"{v:.{d}f}"
+    return repr(v)
 
 
 def _signed(v: float | None, digits: int = 1, unit: str = "m") -> str:
@@ -433,7 +446,7 @@ def _narrative(result: AuditResult, ap: ApproachResult, fid: Mapping[int, str]) 
                 _num_strong(clock.label(rev_ns)),
                 _utc(rev_ns),
                 where,
-                f"{tau_k:.2f}",
+                _compared(float(tau_k), cfg.tau_safe),
             )
         )
         if ap.trigger_ns is None:
@@ -749,16 +762,15 @@ def _finding_strips(
     top0 = ax.top - 6 - strip_h * n_rows
     for row, f, a, b, r in items:
         y = top0 + r * strip_h
-        color = SEVERITY_COLORS.get(f.severity, "#000000")
-        tip = f"F{row.n} {f.kind} ({f.severity}), {row.t0}–{row.t1} s: {f.sentence}"
-        ax.raw(
-            f'<a href="#{svg.esc(row.id)}"><g id="{svg.esc(target)}-f{row.n}" class="fmark">'
-            f"<title>{svg.esc(tip)}</title>"
-            f'<rect class="hl" x="{a:.1f}" y="{ax.top:.1f}" width="{b - a:.1f}" height="{ax.bottom - ax.top:.1f}" '
-            f'fill="{color}" fill-opacity="0"/>'
-            f'<rect x="{a:.1f}" y="{y:.1f}" width="{b - a:.1f}" height="5" fill="{color}"/>'
-            f'<path d="M{a:.1f} {y:.1f}v{ax.top - y:.1f}" stroke="{color}" stroke-width="1.2"/>'
-            f'<text x="{a + 2:.1f}" y="{y + 13:.1f}" class="lbl">F{row.n}</text></g></a>'
+        ax.strip(
+            a,
+            b,
+            y,
+            color=SEVERITY_COLORS.get(f.severity, "#000000"),
+            text=f"F{row.n}",
+            href=f"#{row.id}",
+            elem_id=f"{target}-f{row.n}",
+            title=f"F{row.n} {f.kind} ({f.severity}), {row.t0}–{row.t1} s: {f.sentence}",
         )
     return n_rows
 
@@ -799,30 +811,45 @@ def _fig_positions(result: AuditResult) -> _Figure | None:
         svg_id="fig-positions",
     )
     _decorate_time(ax, result)
-    if truth is not None:
-        series.append(("truth", truth, S_TRUTH, "line"))
-    if lidar is not None:
-        series.append(("LiDAR", lidar, S_LIDAR, "line"))
-    for name, sr, style, _ in series:
-        x, y = svg.break_gaps(sr.t_s, sr.v, _gap_step(sr.t_s))
-        ax.line(x, y, style, label=name)
+    # drawn bottom to top: GNSS fixes, the belief, LiDAR, truth (thin lines over the dots)
     if gnss is not None:
         ax.dots(gnss.t_s, gnss.v, fill=S_GNSS.stroke, r=1.5, label="GNSS fixes")
     x, y = svg.break_gaps(t, s_hat, 1.0)
     ax.line(x, y, S_BELIEF, label="belief ŝ (audited)")
+    if lidar is not None:
+        series.append(("LiDAR", lidar, S_LIDAR, "line"))
+    if truth is not None:
+        series.append(("truth", truth, S_TRUTH, "line"))
+    for name, sr, style, _ in series:
+        x, y = svg.break_gaps(sr.t_s, sr.v, _gap_step(sr.t_s))
+        ax.line(x, y, style, label=name)
     for b in bars:
-        ax.hline(
-            b.s_m,
-            S_STOPBAR,
-            label="stop bar",
-            text=f"stop bar {b.s_m:.0f} m" + (f" ({b.name})" if b.name else ""),
-        )
-    cap = Markup(
-        "Along-track positions: the audited belief ŝ (solid black), GNSS fixes (orange squares), the "
-        "LiDAR localizer (green dashed), truth where logged (thick translucent purple) and the stop bar "
-        "(red long dashes). Grey bands: the recomputed gate has revoked eco authority."
-    )
+        ax.hline(b.s_m, S_STOPBAR, label="stop bar", text=_bar_label(b))
+    cap = Markup(_positions_caption(gnss is not None, lidar is not None, truth is not None, True))
     return _Figure("fig-positions", "Positions", cap, Markup(ax.render()))
+
+
+def _bar_label(b: StopBar) -> str:
+    name = b.name.strip()
+    generic = name.lower() in ("", "stop bar", "stopbar", "stop_bar")
+    return f"stop bar {b.s_m:.0f} m" + ("" if generic else f" ({name})")
+
+
+def _positions_caption(gnss: bool, lidar: bool, truth: bool, one_d: bool) -> str:
+    bits = ["the audited belief" + (" ŝ" if one_d else "") + " (solid black)"]
+    if gnss:
+        bits.append("GNSS fixes (orange squares)")
+    if lidar:
+        bits.append("the LiDAR localizer (green dashed)")
+    if truth:
+        bits.append("truth (purple, drawn on top)")
+    head = "Along-track positions: " if one_d else "Plan view of the 2-D positions: "
+    text = head + ", ".join(bits)
+    if one_d:
+        text += " and the stop bar (red long dashes). Grey bands: the recomputed gate has revoked eco authority."
+    else:
+        text += "."
+    return text
 
 
 def _fig_plan_view(result: AuditResult) -> _Figure | None:
@@ -849,19 +876,23 @@ def _fig_plan_view(result: AuditResult) -> _Figure | None:
         svg_id="fig-positions",
         height=430,
     )
-    for name, x, y, style in chans:
-        idx = svg.stride(len(x), svg.MAX_POINTS)
+    order = {"gnss": 0, "lidar": 2, "truth": 3}
+    idx = svg.stride(n, svg.MAX_POINTS)
+    drawn_belief = False
+    for name, x, y, style in sorted(chans, key=lambda c: order[c[0]]):
+        if name != "gnss" and not drawn_belief:
+            ax.line(xs[idx], ys[idx], S_BELIEF, label="belief (audited)", max_points=10**9)
+            drawn_belief = True
+        k = svg.stride(len(x), svg.MAX_POINTS)
         if name == "gnss":
             ax.dots(x, y, fill=style.stroke, label="GNSS fixes")
         else:
-            ax.line(
-                x[idx], y[idx], style, label=name if name != "lidar" else "LiDAR", max_points=10**9
-            )
-    idx = svg.stride(n, svg.MAX_POINTS)
-    ax.line(xs[idx], ys[idx], S_BELIEF, label="belief (audited)", max_points=10**9)
-    cap = Markup(
-        "Plan view of the 2-D positions: belief (solid black), GNSS (orange squares), LiDAR (green dashed), truth (thick purple)."
-    )
+            label = "LiDAR" if name == "lidar" else name
+            ax.line(x[k], y[k], style, label=label, max_points=10**9)
+    if not drawn_belief:
+        ax.line(xs[idx], ys[idx], S_BELIEF, label="belief (audited)", max_points=10**9)
+    names = {c[0] for c in chans}
+    cap = Markup(_positions_caption("gnss" in names, "lidar" in names, "truth" in names, False))
     return _Figure("fig-positions", "Positions", cap, Markup(ax.render()))
 
 
@@ -891,17 +922,17 @@ def _fig_speed(result: AuditResult) -> _Figure:
         height=260,
     )
     _decorate_time(ax, result)
-    if truth_s is not None:
-        ax.line(
-            *svg.break_gaps(truth_s.t_s, truth_s.v, _gap_step(truth_s.t_s)),
-            S_TRUTH,
-            label="truth speed",
-        )
     if lead_s is not None:
         ax.line(
             *svg.break_gaps(lead_s.t_s, lead_s.v, _gap_step(lead_s.t_s)), S_LEAD, label="lead speed"
         )
     ax.line(*svg.break_gaps(t, u, 1.0), S_BELIEF, label="ego speed u")
+    if truth_s is not None:  # dashed on top, so that both show where they agree
+        ax.line(
+            *svg.break_gaps(truth_s.t_s, truth_s.v, _gap_step(truth_s.t_s)),
+            Style(S_TRUTH.stroke, 2.0, "5 3", 0.9),
+            label="truth speed",
+        )
     for ap in result.approaches:
         if ap.revocation_ns is not None:
             k = _tick_at(tl, ap.revocation_ns)
@@ -912,9 +943,109 @@ def _fig_speed(result: AuditResult) -> _Figure:
                 text="revocation",
             )
     cap = Markup(
-        "Ego speed from odometry (solid black), the lead vehicle's speed where tracked (pink dash-dot), truth (purple). Grey bands: authority revoked by the recomputed gate."
+        "Ego speed from odometry (solid black), the lead vehicle's speed where tracked (pink dash-dot), truth where logged (purple dashes, on top). Grey bands: authority revoked by the recomputed gate."
     )
     return _Figure("fig-speed", "Speed", cap, Markup(ax.render()))
+
+
+def _fig_gap(result: AuditResult) -> _Figure | None:
+    """The gap to the lead over time, against g_min (whenever the log has a lead channel)."""
+    lead = result.evidence.get("lead")
+    if lead is None or not len(lead):
+        return None
+    cfg = result.config
+    clock = _Clock(result.start_ns)
+    t = clock.arr(lead.t_ns)
+    gap = lead.f("gap_m")
+    g_min = cfg.g_min_m
+    _, hi = svg.finite_range(gap, include=[0.0, g_min * 1.6])
+    ax = _time_axes(
+        result,
+        title="Gap to the lead vehicle",
+        y_label="gap [m]",
+        y_domain=(0.0, hi),
+        svg_id="fig-gap",
+        height=260,
+    )
+    _decorate_time(ax, result)
+    x0, x1 = ax.x0, ax.x1
+    ax.polygon(
+        np.array([x0, x1, x1, x0]),
+        np.array([0.0, 0.0, g_min, g_min]),
+        fill="#d7191c",
+        opacity=0.12,
+        label="closer than g_min",
+    )
+    ax.hline(g_min, S_TAU_SAFE, label="g_min", text=f"g_min = {g_min:g} m")
+    ax.line(*svg.break_gaps(t, gap, _gap_step(t)), S_LEAD, label="gap to the lead")
+    for ap in result.approaches:
+        m = ap.recorded.min_gap_m
+        inside = (lead.t_ns >= ap.t_start_ns) & (lead.t_ns < ap.t_end_ns) & np.isfinite(gap)
+        if m is None or not inside.any():
+            continue
+        k = int(np.flatnonzero(inside)[int(np.argmin(gap[inside]))])
+        ax.marker(
+            float(t[k]),
+            float(gap[k]),
+            shape="circle",
+            size=4,
+            title=f"minimum gap, approach {ap.index + 1}: {m:.1f} m at {clock.both(int(lead.t_ns[k]))}",
+            text=f"minimum {m:.1f} m",
+        )
+    cap = Markup(
+        "The recorded gap to the lead vehicle (pink dash-dot) against the minimum gap g_min = {} m "
+        "(red dashes; the shaded band is closer than g_min). The dot marks each approach's "
+        "minimum gap, the value in the metric table. Grey bands: authority revoked by the "
+        "recomputed gate."
+    ).format(f"{g_min:g}")
+    return _Figure("fig-gap", "Gap to the lead", cap, Markup(ax.render()))
+
+
+def _fig_error_bound(result: AuditResult) -> _Figure | None:
+    """Position error against the trust bound and the alert limit over time (where truth
+    exists)."""
+    if not _has_truth(result):
+        return None
+    cfg = result.config
+    clock = _Clock(result.start_ns)
+    tl = result.timeline
+    n = len(tl)
+    t = clock.arr(tl.t_ns)
+    pe = _col(tl, "error_m", n)
+    pl = _col(tl, "bound_m", n)
+    al = cfg.sigma_r_m * math.log(1 / cfg.tau_safe)
+    top = max(float(np.nanpercentile(pe, 99.5)) if np.isfinite(pe).any() else 0.0, al) * 1.35
+    ax = _time_axes(
+        result,
+        title="Position error, trust bound and alert limit",
+        y_label="[m]",
+        y_domain=(0.0, top),
+        svg_id="fig-error",
+        height=280,
+    )
+    px_s = 1.0 / max(ax.px_per_x(), 1e-9)
+    over = np.isfinite(pe) & ~np.isnan(pl) & (pe > pl) & (pl < al)
+    ax.vbands(
+        svg.mask_runs(t, over, px_s),
+        fill="#fdb863",
+        opacity=0.55,
+        label="error above the bound (misleading)",
+    )
+    ax.hline(al, S_TAU_SAFE, label="alert limit AL", text=f"AL = σ_r·ln(1/τ_safe) = {al:.1f} m")
+    ax.line(
+        *svg.break_gaps(t, np.minimum(pl, top * 10), 1.0),
+        Style("#000000", 1.6, "6 3"),
+        label="trust bound σ_r·ln(1/τ)",
+    )
+    ax.line(*svg.break_gaps(t, pe, 1.0), S_TRUTH, label="position error |truth − belief|")
+    counts = integrity_counts(pe, pl, al)
+    cap = Markup(
+        "The true position error (purple) and the trust-implied bound σ_r·ln(1/τ) (black dashes) "
+        "per tick, with the alert limit AL = {} m (red dashes, the bound at τ = τ_safe). Orange "
+        "bands: ticks where the error exceeded the bound while the bound was below AL "
+        "(misleading, {} ticks; as counted in the integrity diagram)."
+    ).format(f"{al:.1f}", counts["misleading"] + counts["hazardously misleading"])
+    return _Figure("fig-error", "Error and bound", cap, Markup(ax.render()))
 
 
 def _fig_residuals(result: AuditResult) -> _Figure:
@@ -1338,9 +1469,7 @@ def _fig_availability(result: AuditResult, rows: Sequence[_FindingRow]) -> _Figu
                 label=lab,
             )
     for i in range(1, nl):
-        ax.raw(
-            f'<path d="M{ax.left:.1f} {float(ax.sy(i)):.1f}H{ax.right:.1f}" stroke="#cccccc" stroke-width="1"/>'
-        )
+        ax.hline(float(i), Style("#cccccc", 1.0))
     _finding_strips(ax, result, rows, "fig-availability", ("data_quality",))
     cap = Markup(
         "Where each input was usable at the audit ticks: GNSS and LiDAR where their latest valid sample "
@@ -1402,10 +1531,12 @@ def _figures(result: AuditResult, rows: Sequence[_FindingRow]) -> list[_Figure]:
     figs: list[_Figure | None] = [
         _fig_positions(result),
         _fig_speed(result),
+        _fig_gap(result),
         _fig_residuals(result),
         _fig_trust(result, rows),
     ]
     figs.extend(_fig_admissibility(result, ap) for ap in result.approaches)
+    figs.append(_fig_error_bound(result))
     figs.append(_fig_integrity(result))
     figs.append(_fig_availability(result, rows))
     return [f for f in figs if f is not None]
@@ -1459,9 +1590,12 @@ def render_report(result: AuditResult) -> str:
         "REVIEW": "At least one major finding needs review.",
         "FAIL": "At least one critical finding.",
     }[result.verdict]
-    notes = list(result.notes)
-    if not result.semantic_available and not any("semantic" in x.lower() for x in notes):
-        notes.append("The log has no SPaT channel: semantic monitoring was unavailable (s = 0).")
+    # the template says once, in its own paragraph, that semantic monitoring was unavailable
+    notes = [
+        x
+        for x in result.notes
+        if result.semantic_available or "semantic monitoring was unavailable" not in x
+    ]
     html = (
         _env()
         .get_template("report.html.j2")

@@ -1,8 +1,10 @@
 """A tiny dependency-free (numpy only) SVG plotting module for the HTML reports.
 
 Figures are plain SVG strings, meant to be inlined in a self-contained HTML page: no
-scripts, no external fonts or images. Every piece of text that goes into the SVG passes
-through :func:`esc`, so strings from a log can never become markup.
+scripts, no external fonts or images. Markup is only ever built here, by the drawing
+methods, and every piece of text or attribute that goes into it passes through :func:`esc`:
+there is no way to add raw markup, so strings from a log can never become markup. Text
+labels are placed at render time so that no two overlap (:func:`place_labels`).
 
 Long series are decimated before drawing (:func:`decimate_minmax`: min and max per
 bucket, in time order, so spikes survive) to at most ``max_points`` points per polyline.
@@ -136,6 +138,14 @@ def mask_runs(
     return list(zip(xs.tolist(), xe.tolist(), strict=True))
 
 
+def _runs(mask: BoolA) -> list[tuple[int, int]]:
+    """Index ranges ``[a, b)`` where ``mask`` holds."""
+    edges = np.diff(np.concatenate([[0], np.asarray(mask, dtype=np.int8), [0]]))
+    return list(
+        zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist(), strict=True)
+    )
+
+
 def nice_ticks(lo: float, hi: float, target: int = 6) -> list[float]:
     """Round tick values (1, 2, 5 × 10^k) covering [lo, hi]."""
     if not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo:
@@ -152,14 +162,21 @@ def nice_ticks(lo: float, hi: float, target: int = 6) -> list[float]:
     return ticks
 
 
+def tick_decimals(ticks: Sequence[float]) -> int:
+    """The fewest decimals that show every tick exactly (0.25 needs two, not "0.2")."""
+    vals = [float(t) for t in ticks if math.isfinite(t)]
+    step = abs(vals[1] - vals[0]) if len(vals) > 1 else 1.0
+    tol = 1e-9 * max(step, 1e-12)
+    for d in range(0, 10):
+        if all(abs(float(f"{v:.{d}f}") - v) <= tol for v in vals):
+            return d
+    return 10
+
+
 def tick_label(v: float, ticks: Sequence[float]) -> str:
-    step = abs(ticks[1] - ticks[0]) if len(ticks) > 1 else 1.0
-    decimals = max(0, -math.floor(math.log10(step) + 1e-9)) if step < 1 else 0
-    if step < 1 and round(step * 10**decimals) % 10 == 5 and decimals == 1:
-        decimals = 2 if abs(step - 0.25) < 1e-9 else decimals
-    if abs(step - 2.5) < 1e-9:
-        decimals = 1
-    return f"{v:.{decimals}f}"
+    """``v`` with the decimals of :func:`tick_decimals` over all the axis' ticks."""
+    s = f"{v:.{tick_decimals(ticks)}f}"
+    return s[1:] if s.startswith("-") and float(s) == 0 else s
 
 
 def finite_range(
@@ -177,6 +194,75 @@ def finite_range(
         lo, hi = lo - 1.0, hi + 1.0
     span = hi - lo
     return lo - pad * span, hi + pad * span
+
+
+# --------------------------------------------------------------------------- text boxes
+
+_NARROW = set("il.,:;'|!()[]{}ftrj ·")
+_WIDE = set("mwMW@%—")
+
+
+def text_width(text: str, size: float = 12.5) -> float:
+    """A generous estimate of the rendered width of ``text`` in DejaVu Sans at ``size`` px
+    (labels are placed by it so that they never overlap)."""
+    em = 0.0
+    for ch in text:
+        if ch in _NARROW:
+            em += 0.36
+        elif ch in _WIDE:
+            em += 0.92
+        elif ch.isupper() or ch.isdigit():
+            em += 0.68
+        else:
+            em += 0.6
+    return em * size
+
+
+@dataclass
+class _Label:
+    """A text label in the front layer, placed at render time clear of the others."""
+
+    x: float
+    y: float
+    text: str
+    anchor: str = "start"
+    css_class: str = "lbl"
+    size: float = 12.5
+    #: fixed labels are never moved (finding strip names); others may shift up or down
+    fixed: bool = False
+    #: (low, high) pixel range the baseline may move in
+    y_range: tuple[float, float] = (-math.inf, math.inf)
+
+    def box(self, y: float | None = None) -> tuple[float, float, float, float]:
+        w = text_width(self.text, self.size)
+        x0 = self.x - (w if self.anchor == "end" else w / 2 if self.anchor == "middle" else 0)
+        yy = self.y if y is None else y
+        return (x0 - 1, yy - 0.8 * self.size - 1, x0 + w + 1, yy + 0.25 * self.size + 1)
+
+
+def _hits(a: tuple[float, float, float, float], b: tuple[float, float, float, float]) -> bool:
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+
+
+def place_labels(
+    labels: Sequence[_Label], keep_out: Sequence[tuple[float, float, float, float]] = ()
+) -> list[tuple[_Label, float]]:
+    """Each label with the baseline it is drawn at: fixed labels where they are, the
+    others at the nearest offset (±15 px steps) at which their box meets no other box."""
+    placed: list[tuple[float, float, float, float]] = list(keep_out)
+    out: list[tuple[_Label, float]] = []
+    for lab in sorted(labels, key=lambda lb: not lb.fixed):
+        y = lab.y
+        if not lab.fixed:
+            lo, hi = lab.y_range
+            steps = [0.0] + [d * k for k in range(1, 12) for d in (15.0, -15.0)]
+            options = [lab.y + dy for dy in steps if lo <= lab.y + dy <= hi] or [lab.y]
+            y = next(
+                (c for c in options if not any(_hits(lab.box(c), b) for b in placed)), options[0]
+            )
+        placed.append(lab.box(y))
+        out.append((lab, y))
+    return out
 
 
 # --------------------------------------------------------------------------- styles
@@ -253,6 +339,7 @@ class Axes:
         self._back: list[str] = []
         self._body: list[str] = []
         self._front: list[str] = []
+        self._labels: list[_Label] = []
         self.legend: list[LegendItem] = []
 
     # geometry
@@ -355,10 +442,10 @@ class Axes:
         py = _num(float(self.sy(y)))
         self._body.append(f'<path d="M{_num(self.left)} {py}H{_num(self.right)}" {style.attrs()}/>')
         if text:
-            self._front.append(
-                f'<text x="{_num(self.right - 4)}" y="{_num(float(py) - 4)}" text-anchor="end" '
-                f'class="lbl">{esc(text)}</text>'
-            )
+            y = float(py) - 5
+            if y - 12 < self.top + 2:  # never on the frame: below the line instead
+                y = float(py) + 15
+            self.label(self.right - 5, y, text, anchor="end")
         if label:
             self.legend.append(LegendItem(label, "line", style))
 
@@ -368,9 +455,9 @@ class Axes:
         px = _num(float(self.sx(x)))
         self._body.append(f'<path d="M{px} {_num(self.top)}V{_num(self.bottom)}" {style.attrs()}/>')
         if text:
-            self._front.append(
-                f'<text x="{_num(float(px) + 3)}" y="{_num(self.top + 13)}" class="lbl">{esc(text)}</text>'
-            )
+            fits = float(px) + 4 + text_width(text) <= self.right - 2
+            x, anchor = (float(px) + 4, "start") if fits else (float(px) - 4, "end")
+            self.label(x, self.top + 15, text, anchor=anchor)
         if label:
             self.legend.append(LegendItem(label, "line", style))
 
@@ -447,23 +534,37 @@ class Axes:
         patterns: Sequence[str] = (),
         max_points: int = MAX_POINTS,
     ) -> None:
+        """Layers stacked in order; a layer is painted only where its value is non-zero
+        (a layer that is 0 throughout gets no paint, its legend entry says so)."""
         arrs = [np.nan_to_num(np.asarray(v, dtype=np.float64), nan=0.0) for v in ys]
-        cum = np.cumsum(np.vstack(arrs), axis=0) if arrs else np.zeros((0, 0))
-        xd, cd = decimate_max(x, list(cum), max_points)
+        if not arrs:
+            return
+        cum = np.cumsum(np.vstack(arrs), axis=0)
+        nonzero = [(a > 0).astype(np.float64) for a in arrs]
+        xd, dec = decimate_max(x, [*cum, *nonzero], max_points)
+        cd, nz = dec[: len(arrs)], dec[len(arrs) :]
         px = self.sx(xd)
         lower = np.zeros_like(xd)
         for i, upper in enumerate(cd):
+            pat = patterns[i] if i < len(patterns) else ""
+            on = np.nan_to_num(nz[i]) > 0
             pu = self._clip_y(self.sy(upper))
             pl = self._clip_y(self.sy(lower))
-            xs = np.concatenate([px, px[::-1]])
-            ysv = np.concatenate([pu, pl[::-1]])
-            d = self._path_d(xs, ysv) + "z"
-            pat = patterns[i] if i < len(patterns) else ""
             paint = f"url(#{esc(self._pid(pat))})" if pat else esc(fills[i])
-            self._body.append(
-                f'<path d="{d}" fill="{paint}" stroke="{esc(fills[i])}" stroke-width="0.8"/>'
-            )
-            self.legend.append(LegendItem(labels[i], "area", fill=fills[i], pattern=pat))
+            parts = []
+            for a, b in _runs(on):
+                # a run of buckets covers up to the next bucket's start
+                b1 = min(b + 1, len(xd))
+                xs = np.concatenate([px[a:b1], px[a:b1][::-1]])
+                ysv = np.concatenate([pu[a:b1], pl[a:b1][::-1]])
+                parts.append(self._path_d(xs, ysv) + "z")
+            if parts:
+                self._body.append(
+                    f'<path d="{"".join(parts)}" fill="{paint}" stroke="{esc(fills[i])}" '
+                    'stroke-width="0.8"/>'
+                )
+            label = labels[i] if parts else f"{labels[i]} (0 throughout)"
+            self.legend.append(LegendItem(label, "area", fill=fills[i], pattern=pat))
             lower = upper
 
     def colored_line(
@@ -572,25 +673,53 @@ class Axes:
         else:
             geo = f'<path d="M{_num(px)} {_num(py - s)}l{_num(s)} {_num(s)}l{_num(-s)} {_num(s)}l{_num(-s)} {_num(-s)}z"/>'
         t = f"<title>{esc(title)}</title>" if title else ""
-        fits = px + s + 2 + 7.2 * len(text) <= self.width - 2
-        tx, anchor = (px + s + 2, "start") if fits else (px - s - 2, "end")
-        ty = py - s - 3 if py - s - 3 >= self.top + 13 else py + s + 14
-        label = (
-            f'<text x="{_num(tx)}" y="{_num(ty)}" text-anchor="{anchor}" '
-            f'class="lbl">{esc(text)}</text>'
-            if text
-            else ""
-        )
+        if text:
+            fits = px + s + 3 + text_width(text) <= self.right - 2
+            tx, anchor = (px + s + 3, "start") if fits else (px - s - 3, "end")
+            ty = py - s - 4 if py - s - 4 >= self.top + 15 else py + s + 15
+            self.label(tx, ty, text, anchor=anchor)
         ident = f' id="{esc(elem_id)}"' if elem_id else ""
         cls = f' class="{esc(css_class)}"' if css_class else ""
-        g = f'<g{ident}{cls} fill="{esc(fill)}" stroke="#ffffff" stroke-width="1">{t}{geo}{label}</g>'
+        g = f'<g{ident}{cls} fill="{esc(fill)}" stroke="#ffffff" stroke-width="1">{t}{geo}</g>'
         if href:
             g = f'<a href="{esc(href)}">{g}</a>'
         self._front.append(g)
 
-    def raw(self, svg: str, layer: str = "front") -> None:
-        """Append pre-built, already escaped SVG markup."""
-        {"front": self._front, "back": self._back, "body": self._body}[layer].append(svg)
+    def label(
+        self, x: float, y: float, text: str, *, anchor: str = "start", fixed: bool = False
+    ) -> None:
+        """A text label at pixel (x, y), moved up or down inside the plot at render time
+        when it would overlap another label."""
+        self._labels.append(
+            _Label(x, y, text, anchor, fixed=fixed, y_range=(self.top + 14, self.bottom - 4))
+        )
+
+    def strip(
+        self,
+        x0: float,
+        x1: float,
+        y: float,
+        *,
+        color: str,
+        text: str,
+        href: str,
+        elem_id: str,
+        title: str,
+    ) -> None:
+        """A finding's interval as a labelled strip at pixel row ``y`` of the top margin,
+        linking to ``href``, with a highlight band over the plot (class ``hl``, shown when
+        the group is the URL's target)."""
+        c = esc(color)
+        self._front.append(
+            f'<a href="{esc(href)}"><g id="{esc(elem_id)}" class="fmark">'
+            f"<title>{esc(title)}</title>"
+            f'<rect class="hl" x="{_num(x0)}" y="{_num(self.top)}" width="{_num(x1 - x0)}" '
+            f'height="{_num(self.bottom - self.top)}" fill="{c}" fill-opacity="0"/>'
+            f'<rect x="{_num(x0)}" y="{_num(y)}" width="{_num(x1 - x0)}" height="5" fill="{c}"/>'
+            f'<path d="M{_num(x0)} {_num(y)}v{_num(self.top - y)}" stroke="{c}" stroke-width="1.2"/>'
+            f'<text x="{_num(x0 + 2)}" y="{_num(y + 13)}" class="lbl">{esc(text)}</text></g></a>'
+        )
+        self._labels.append(_Label(x0 + 2, y + 13, text, fixed=True, css_class=""))
 
     def text(
         self,
@@ -604,9 +733,20 @@ class Axes:
     ) -> None:
         px = float(self.sx(x)) if data else x
         py = float(self.sy(y)) if data else y
-        self._front.append(
-            f'<text x="{_num(px)}" y="{_num(py)}" text-anchor="{esc(anchor)}" class="{esc(css_class)}">{esc(text)}</text>'
+        self._labels.append(
+            _Label(px, py, text, anchor, css_class, y_range=(self.top + 14, self.bottom - 4))
         )
+
+    def _labels_svg(self) -> str:
+        out = []
+        for lab, y in place_labels(self._labels):
+            if not lab.css_class:
+                continue  # drawn by its owner (a finding strip); only kept clear of
+            out.append(
+                f'<text x="{_num(lab.x)}" y="{_num(y)}" text-anchor="{esc(lab.anchor)}" '
+                f'class="{esc(lab.css_class)}">{esc(lab.text)}</text>'
+            )
+        return "".join(out)
 
     # assembly
     def _axes_svg(self) -> tuple[str, str]:
@@ -747,5 +887,6 @@ class Axes:
             + plot
             + frame
             + "".join(self._front)
+            + self._labels_svg()
             + "</g></svg>"
         )

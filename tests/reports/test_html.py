@@ -174,7 +174,10 @@ def test_self_contained_strict_csp_and_hashed_script(s3_html: str) -> None:
 
 def test_figures_are_inline_svg_with_drawn_paths_and_decimation(s3_html: str) -> None:
     svgs = re.findall(r"<svg\b.*?</svg>", s3_html, flags=re.S)
-    assert len(svgs) == 7  # positions, speed, residuals, trust, admissibility, integrity, lanes
+    # positions, speed, residuals, trust, admissibility, error vs bound (the log has truth),
+    # integrity, lanes; no gap figure: the log has no lead channel
+    assert len(svgs) == 8
+    assert 'id="fig-error"' in s3_html and 'id="fig-gap"' not in s3_html
     for s in svgs:
         assert len(re.findall(r'<path d="M', s)) >= 3
     # print-safe: no font smaller than 12 px inside the figures
