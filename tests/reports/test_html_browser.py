@@ -29,9 +29,15 @@ ARGS = [
     "--no-first-run",
 ]
 
-pytestmark = pytest.mark.skipif(
-    not CHROMIUM.exists(), reason="Debian's chromium is not installed at /usr/bin/chromium"
-)
+pytestmark = [
+    pytest.mark.skipif(
+        not CHROMIUM.exists(), reason="Debian's chromium is not installed at /usr/bin/chromium"
+    ),
+    pytest.mark.slow,
+]
+SAMPLE_LOGS = sorted((REPO / "sample_logs").glob("*.mcap"))
+#: a real recording (a 2-D robot drive without SPaT or lead), audited when it is present
+HUSKY = Path("/work/shared/data/real/husky_ros2/husky_parking_lot.mcap")
 
 
 def _sample_result(scenario: str = "S3", variant: str = "eco_only") -> AuditResult:
@@ -170,3 +176,61 @@ def test_hostile_strings_fire_no_dialog(
         page.screenshot(path=str(ARTIFACTS / "report_hostile.png"), full_page=False)
     finally:
         ctx.close()
+
+
+#: every text box of every figure (client rectangles: rotated labels too) and the figure's
+#: plot frame; a pair of overlapping boxes, or a box the frame's edge runs through, is a hit
+_COLLISIONS_JS = """() => {
+  const hits = [];
+  document.querySelectorAll('svg[id^="fig-"]').forEach(svg => {
+    const boxes = [];
+    svg.querySelectorAll('text').forEach(t => {
+      const r = t.getBoundingClientRect();
+      if (t.textContent.trim() && r.width > 0 && r.height > 0)
+        boxes.push({l: r.left, t: r.top, r: r.right, b: r.bottom, s: t.textContent});
+    });
+    for (let i = 0; i < boxes.length; i++)
+      for (let j = i + 1; j < boxes.length; j++) {
+        const a = boxes[i], c = boxes[j];
+        const ox = Math.min(a.r, c.r) - Math.max(a.l, c.l);
+        const oy = Math.min(a.b, c.b) - Math.max(a.t, c.t);
+        if (ox > 1 && oy > 1) hits.push(svg.id + ': "' + a.s + '" on "' + c.s + '"');
+      }
+    const frame = svg.querySelector('rect[fill="none"][stroke="#000"]');
+    if (!frame) return;
+    const f = frame.getBoundingClientRect();
+    boxes.forEach(a => {
+      const acrossH = [f.top, f.bottom].some(y => a.t + 1 < y && y < a.b - 1) &&
+        a.r > f.left && a.l < f.right;
+      const acrossV = [f.left, f.right].some(x => a.l + 1 < x && x < a.r - 1) &&
+        a.b > f.top && a.t < f.bottom;
+      if (acrossH || acrossV) hits.push(svg.id + ': "' + a.s + '" struck by the plot frame');
+    });
+  });
+  return hits;
+}"""
+
+
+@pytest.fixture(scope="module")
+def sample_reports(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
+    from erl_audit.app.cli import main
+
+    out = tmp_path_factory.mktemp("reports")
+    logs = [*SAMPLE_LOGS, *([HUSKY] if HUSKY.exists() else [])]
+    args = ["audit", *map(str, logs), "-o", str(out), "--no-rrd", "--fail-on", "never"]
+    assert main(args) == 0
+    return sorted(out.glob("*/report.html"))
+
+
+def test_no_two_figure_labels_overlap_on_any_sample_report(
+    browser: Any, sample_reports: list[Path]
+) -> None:
+    assert len(sample_reports) >= len(SAMPLE_LOGS) > 0
+    hits: list[str] = []
+    for path in sample_reports:
+        ctx, page, _ = _open(browser, path)
+        try:
+            hits += [f"{path.parent.name}: {h}" for h in page.evaluate(_COLLISIONS_JS)]
+        finally:
+            ctx.close()
+    assert hits == []
