@@ -378,3 +378,41 @@ def test_empty_timeline_still_renders(s3_result: AuditResult) -> None:
     page = render_report(dc_replace(s3_result, timeline=empty, approaches=()))
     assert "The audit produced no ticks" in page
     assert "<svg" not in page
+
+
+def test_gap_figure_exactly_when_the_log_has_a_lead() -> None:
+    from erl_audit.artifacts import roundtrip
+    from erl_audit.engine import audit
+    from erl_audit.simulate import simulate
+
+    res = roundtrip(audit(simulate("S5", "eco_only")))  # a braking lead
+    page = render_report(res)
+    assert 'id="fig-gap"' in page
+    m = res.approaches[0].recorded.min_gap_m
+    assert m is not None and f"minimum {m:.1f} m" in page  # the metric table's minimum
+    assert f"g_min = {res.config.g_min_m:g} m" in page
+    no_lead = render_report(roundtrip(audit(simulate("S3", "eco_only"))))
+    assert 'id="fig-gap"' not in no_lead
+
+
+def test_error_bound_figure_exactly_when_truth_exists() -> None:
+    assert 'id="fig-error"' in render_report(make_s3_result())
+    assert 'id="fig-error"' not in render_report(make_s3_result(with_truth=False))
+
+
+def test_semantic_unavailable_is_said_once(s3_result: AuditResult) -> None:
+    from dataclasses import replace as dc_replace
+
+    note = "The log has no SPaT channel: semantic monitoring was unavailable (s = 0)."
+    res = dc_replace(s3_result, semantic_available=False, notes=(note,))
+    page = render_report(res)
+    assert page.lower().count("semantic monitoring was unavailable") == 1
+
+
+def test_tau_in_the_narrative_never_rounds_onto_tau_safe() -> None:
+    from reports.html import _compared
+
+    assert _compared(0.447, 0.45) == "0.447"
+    assert _compared(0.4499, 0.45) == "0.4499"
+    assert _compared(0.30, 0.45) == "0.30"
+    assert _compared(0.45, 0.45) == "0.45"

@@ -1,0 +1,75 @@
+"""The evidence artifact: the effective availability windows, the audited signal group and
+the per-tick flags the report's lanes show, and its Parquet round trip."""
+
+from __future__ import annotations
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from erl_audit.config import AuditConfig
+from erl_audit.engine import audit
+from erl_audit.evidence import evidence_from_table, evidence_table
+from tests.erl_audit.conftest import NS, T0, const, lead_table, make_log, times
+
+
+def _lead_log() -> object:
+    # lead at 10 Hz for 0–3 s and 5–10 s: a 2 s hole; GNSS at 10 Hz
+    t = times(10.0, 10.0)
+    t = t[(t < T0 + 3 * NS + 1) | (t >= T0 + 5 * NS)]
+    return make_log(
+        speed=5.0,
+        belief=lambda x: 5.0 * x,
+        gnss=lambda x: 5.0 * x,
+        extra={"lead": lead_table(t, 30.0, 5.0, 0.0)},
+    )
+
+
+def test_lead_lane_uses_the_monitors_auto_window() -> None:
+    # max_age_lead_s = 0 means auto: max(0.5 s, 1.5 x the median period 0.1 s) = 0.5 s
+    res = audit(_lead_log(), AuditConfig(max_age_lead_s=0.0))  # type: ignore[arg-type]
+    ev = res.evidence
+    assert ev.max_age_s["lead"] == 0.5
+    assert ev.max_age_s["gnss"] == 0.5
+    flags = ev.get("lead_available")
+    assert flags is not None
+    t = (flags.t_ns - T0) / NS
+    avail = np.asarray(flags["active"], dtype=bool)
+    # the last sample before the hole is at 3.0 s: available while the age is < 0.5 s
+    np.testing.assert_array_equal(avail, (t < 3.5 - 1e-9) | (t >= 5.0 - 1e-9))
+
+
+def test_audit_json_documents_index_group_and_windows() -> None:
+    from erl_audit.output import result_dict
+
+    log = make_log(
+        speed=5.0,
+        belief=lambda x: 5.0 * x,
+        gnss=const(0.0),
+        bar_s_m=80.0,
+        extra={
+            "spat": {
+                "t_ns": times(10.0, 1.0),
+                "signal_group": np.ones(11, dtype=np.int64),
+                "phase": np.array(["green"] * 11),
+            }
+        },
+    )
+    doc = result_dict(audit(log))
+    assert "count from 0" in doc["approach_index"] and "index + 1" in doc["approach_index"]
+    assert [a["signal_group"] for a in doc["approaches"]] == [1]  # the stop bar's group
+    assert doc["availability_max_age_s"] == {"gnss": 0.5, "spat": AuditConfig().stale_after_s}
+
+
+def test_evidence_parquet_round_trip(tmp_path: object) -> None:
+    res = audit(_lead_log())  # type: ignore[arg-type]
+    path = f"{tmp_path}/evidence.parquet"
+    pq.write_table(evidence_table(res.evidence), path)
+    back = evidence_from_table(pq.read_table(path))
+    assert back.columns == res.evidence.columns
+    assert dict(back.channel_rows) == dict(res.evidence.channel_rows)
+    assert back.max_age_s == res.evidence.max_age_s
+    for name in res.evidence.columns:
+        a, b = res.evidence.get(name), back.get(name)
+        assert a is not None and b is not None
+        for col in a.names:
+            np.testing.assert_array_equal(np.asarray(a[col]), np.asarray(b[col]), err_msg=name)
