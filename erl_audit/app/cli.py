@@ -398,7 +398,7 @@ def cmd_info(ns: argparse.Namespace) -> int:
 
 
 def cmd_view(ns: argparse.Namespace) -> int:
-    from reports.rerun_log import run_view
+    from reports.viewer import run_view
 
     rrds: list[Path] = []
     for p in ns.path:

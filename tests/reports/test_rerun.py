@@ -25,7 +25,7 @@ from erl_audit.errors import InputError, UsageError
 from erl_audit.evidence import build_evidence
 from erl_audit.model import DriveLog, LogMeta, Route, StopBar, Table
 from erl_audit.result import TIMELINE_COLUMNS, AuditResult, Finding
-from reports import rerun_log
+from reports import rerun_log, viewer
 
 T0 = 1_700_000_000_000_000_000  # log start, ns
 TICK0 = T0 + 200_000_000  # first tick 0.2 s after the log start
@@ -389,9 +389,9 @@ def test_stream_to_rejects_a_bad_url() -> None:
 
 def test_view_rejects_missing_input(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="does not exist"):
-        rerun_log.serve_viewer(tmp_path / "nope.rrd", open_native=False)
+        viewer.serve_viewer(tmp_path / "nope.rrd", open_native=False)
     with pytest.raises(InputError, match=r"holds no \.rrd file"):
-        rerun_log.serve_viewer(tmp_path, open_native=False)
+        viewer.serve_viewer(tmp_path, open_native=False)
 
 
 def _port_open(port: int) -> bool:
@@ -407,7 +407,7 @@ def test_view_serves_the_web_viewer_on_loopback_and_stops(
     monkeypatch.setenv("HOME", str(home))  # nothing may land in the real home
     path, result = written
     begun = time.monotonic()
-    handle = rerun_log.serve_viewer(path, web_port=0, grpc_port=0, open_native=False)
+    handle = viewer.serve_viewer(path, web_port=0, grpc_port=0, open_native=False)
     try:
         assert handle.mode == "web" and handle.running
         url = urllib.parse.urlsplit(handle.url)
@@ -489,7 +489,7 @@ def test_run_view_blocks_until_interrupted_and_stops_the_viewer(
     written: tuple[Path, AuditResult], sig: signal.Signals
 ) -> None:
     code = (
-        "import sys; from reports.rerun_log import run_view; "
+        "import sys; from reports.viewer import run_view; "
         f"sys.exit(run_view({str(written[0])!r}, web_port=0, grpc_port=0, open_native=False))"
     )
     with subprocess.Popen(
