@@ -15,7 +15,9 @@ import pytest
 
 from erl_audit.result import AuditResult
 from reports import svg
-from reports.html import _SORT_JS, CSP, integrity_counts, render_report, write_report
+from reports.figures.common import integrity_counts
+from reports.html import render_report, write_report
+from reports.page import _SORT_JS, CSP
 from tests.reports.conftest import PAYLOADS, make_s3_result
 
 
@@ -410,7 +412,7 @@ def test_semantic_unavailable_is_said_once(s3_result: AuditResult) -> None:
 
 
 def test_tau_in_the_narrative_never_rounds_onto_tau_safe() -> None:
-    from reports.html import _compared
+    from reports.format import _compared
 
     assert _compared(0.447, 0.45) == "0.447"
     assert _compared(0.4499, 0.45) == "0.4499"
