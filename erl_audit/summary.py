@@ -75,6 +75,11 @@ class LogSummary:
     config_sha256: str = ""
     generated_at: str = ""
     job_s: float = 0.0
+    #: the recorded drive of the headline approach (``clearance_m`` is the gated one's)
+    recorded_clearance_m: float | None = None
+    recorded_ran_red: bool = False
+    recorded_min_gap_m: float | None = None
+    recorded_hazard: bool = False
 
     def count(self, kind: str) -> int:
         return dict(self.counts).get(kind, 0)
@@ -272,6 +277,10 @@ def summarize_audit(
         config_sha256=config_sha256(man["config"]),
         generated_at=str(man.get("generated_at", "")),
         job_s=job_s,
+        recorded_clearance_m=None if head is None else head["recorded_clearance_m"],
+        recorded_ran_red=False if head is None else bool(head["recorded_ran_red"]),
+        recorded_min_gap_m=None if head is None else head["recorded_min_gap_m"],
+        recorded_hazard=False if head is None else bool(head["recorded_hazard"]),
     )
 
 

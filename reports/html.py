@@ -7,9 +7,9 @@ monitor is never recomputed here and the log is never read. The words are
 :mod:`reports.narrative`, the figures :mod:`reports.figures`, the page frame (stylesheet,
 script, CSP) :mod:`reports.page`.
 
-The page is one file: inline CSS and SVG figures, one small inline script (table sorting)
-allowed by its sha256 in a strict Content-Security-Policy, no network, no external fonts
-or images. Every string from a log goes through jinja2's autoescaping (HTML) or
+The page is one file: inline CSS and SVG figures, one small inline script (table sorting),
+each allowed by its sha256 in the strict Content-Security-Policy every page of erl-audit
+shares, no network, no external fonts or images. Every string from a log goes through jinja2's autoescaping (HTML) or
 :func:`reports.svg.esc` (SVG).
 """
 
@@ -17,8 +17,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-
-from markupsafe import Markup
 
 from erl_audit.result import (
     SEVERITY_RANK,
@@ -28,7 +26,7 @@ from reports.figures import report_figures
 from reports.figures.common import SEVERITY_COLORS
 from reports.format import _Clock, _fmtv, _utc
 from reports.narrative import _finding_rows, _narrative
-from reports.page import _SORT_JS, CSP, _env
+from reports.page import render_page
 
 
 def _flat(prefix: str, v: object, out: list[tuple[str, str]], depth: int = 0) -> None:
@@ -114,33 +112,29 @@ def render_report(result: AuditResult) -> str:
         for x in result.notes
         if result.semantic_available or "semantic monitoring was unavailable" not in x
     ]
-    html = (
-        _env()
-        .get_template("report.html.j2")
-        .render(
-            csp=CSP,
-            script=Markup(_SORT_JS),
-            title=f"erl-audit report — {meta.log_id}",
-            meta=meta,
-            verdict=result.verdict,
-            verdict_line=verdict_line,
-            sev_counts=sev_counts,
-            headline=[(f.severity, f.sentence) for f in worst[:3]],
-            facts=facts,
-            narratives=narratives,
-            findings=rows,
-            figures=figures,
-            dq_rows=dq_rows,
-            quality=quality,
-            semantic_available=result.semantic_available,
-            notes=notes,
-            manifest=man_rows,
-            config_rows=cfg_rows,
-            channel_rows=chan_rows,
-            empty=empty,
-            generated=str(result.manifest.get("generated_at", "")),
-            severity_colors=SEVERITY_COLORS,
-        )
+    html = render_page(
+        "report.html.j2",
+        page_class="report",
+        title=f"erl-audit report — {meta.log_id}",
+        meta=meta,
+        verdict=result.verdict,
+        verdict_line=verdict_line,
+        sev_counts=sev_counts,
+        headline=[(f.severity, f.sentence) for f in worst[:3]],
+        facts=facts,
+        narratives=narratives,
+        findings=rows,
+        figures=figures,
+        dq_rows=dq_rows,
+        quality=quality,
+        semantic_available=result.semantic_available,
+        notes=notes,
+        manifest=man_rows,
+        config_rows=cfg_rows,
+        channel_rows=chan_rows,
+        empty=empty,
+        generated=str(result.manifest.get("generated_at", "")),
+        severity_colors=SEVERITY_COLORS,
     )
     return html
 

@@ -1,6 +1,12 @@
-"""The one page frame every HTML page of erl-audit shares (report, fleet index, sweep):
-the jinja environment, the one stylesheet, the one sort/filter script and the one
-Content-Security-Policy.
+"""The one page frame every HTML page of erl-audit shares (the report, the fleet index, the
+sweep page): the jinja environment, the one stylesheet (``templates/style.css``), the one
+sort/filter script (``templates/tables.js``) and the one Content-Security-Policy.
+
+The policy allows exactly that stylesheet, the figures' SVG ``<style>`` (one constant,
+:data:`reports.svg.SVG_STYLE`) and that script, each by its sha256: no ``unsafe-inline``,
+no network. Every page is a jinja template extending ``base.html.j2`` with autoescaping
+on, so a string from a log is escaped wherever it lands; SVG figures are built (and
+escaped) by :mod:`reports.svg` and enter the page as one markup value.
 """
 
 from __future__ import annotations
@@ -9,40 +15,55 @@ import base64
 import hashlib
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 import jinja2
+from markupsafe import Markup
 
-_SORT_JS = (
-    "document.querySelectorAll('table.sortable th').forEach(function(th){"
-    "th.addEventListener('click',function(){"
-    "var tb=th.closest('table').tBodies[0];var i=Array.prototype.indexOf.call(th.parentNode.children,th);"
-    "var asc=th.getAttribute('aria-sort')!=='ascending';"
-    "th.parentNode.querySelectorAll('th').forEach(function(h){h.removeAttribute('aria-sort');});"
-    "th.setAttribute('aria-sort',asc?'ascending':'descending');"
-    "var rows=Array.prototype.slice.call(tb.rows);"
-    "rows.sort(function(a,b){var x=a.cells[i].getAttribute('data-v')||a.cells[i].textContent;"
-    "var y=b.cells[i].getAttribute('data-v')||b.cells[i].textContent;"
-    "var nx=parseFloat(x),ny=parseFloat(y);var c=(!isNaN(nx)&&!isNaN(ny))?nx-ny:x.localeCompare(y);"
-    "return asc?c:-c;});rows.forEach(function(r){tb.appendChild(r);});});});"
-)
+from reports.svg import SVG_STYLE
+
+TEMPLATES = Path(__file__).parent / "templates"
+
+#: the one script: sorting of every ``table.sortable``, filters of the ``table.filterable``
+SCRIPT = (TEMPLATES / "tables.js").read_text(encoding="utf-8")
+#: the one stylesheet
+STYLESHEET = (TEMPLATES / "style.css").read_text(encoding="utf-8")
 
 
-_SORT_JS_HASH = "sha256-" + base64.b64encode(hashlib.sha256(_SORT_JS.encode()).digest()).decode()
+def _sha(text: str) -> str:
+    return "'sha256-" + base64.b64encode(hashlib.sha256(text.encode()).digest()).decode() + "'"
 
 
 CSP = (
-    "default-src 'none'; style-src 'unsafe-inline'; img-src data:; "
-    f"script-src '{_SORT_JS_HASH}'; base-uri 'none'; form-action 'none'"
+    f"default-src 'none'; style-src {_sha(STYLESHEET)} {_sha(SVG_STYLE)}; img-src data:; "
+    f"script-src {_sha(SCRIPT)}; base-uri 'none'; form-action 'none'"
 )
+
+# the names the report tests know
+_SORT_JS = SCRIPT
 
 
 @lru_cache(maxsize=1)
 def _env() -> jinja2.Environment:
-    loader = jinja2.FileSystemLoader(str(Path(__file__).parent / "templates"))
     return jinja2.Environment(
-        loader=loader,
+        loader=jinja2.FileSystemLoader(str(TEMPLATES)),
         autoescape=True,
         undefined=jinja2.StrictUndefined,
         trim_blocks=True,
         lstrip_blocks=True,
+    )
+
+
+def render_page(template: str, *, page_class: str, **context: Any) -> str:
+    """Render one page template (extending ``base.html.j2``) in the shared frame."""
+    return (
+        _env()
+        .get_template(template)
+        .render(
+            csp=CSP,
+            css=Markup(STYLESHEET),
+            script=Markup(SCRIPT),
+            page_class=page_class,
+            **context,
+        )
     )

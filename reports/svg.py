@@ -24,6 +24,14 @@ import numpy.typing as npt
 F64 = npt.NDArray[np.float64]
 BoolA = npt.NDArray[np.bool_]
 
+#: the one ``<style>`` of every figure (allowed by its hash in the pages' CSP)
+SVG_STYLE = (
+    ".tick{font-size:13px;fill:#000}.axl{font-size:14px;fill:#000}"
+    ".leg{font-size:13px;fill:#000}.lbl{font-size:12.5px;fill:#000;"
+    "paint-order:stroke;stroke:#fff;stroke-width:3px;stroke-linejoin:round}"
+    ".ttl{font-size:15px;font-weight:bold;fill:#000}"
+)
+
 #: the default cap of points per drawn polyline
 MAX_POINTS = 2000
 FONT = "DejaVu Sans, Liberation Sans, Arial, Helvetica, sans-serif"
@@ -851,12 +859,7 @@ class Axes:
             + (f' id="{esc(self.svg_id)}"' if self.svg_id else "")
             + ">"
         )
-        style = (
-            "<style>.tick{font-size:13px;fill:#000}.axl{font-size:14px;fill:#000}"
-            ".leg{font-size:13px;fill:#000}.lbl{font-size:12.5px;fill:#000;"
-            "paint-order:stroke;stroke:#fff;stroke-width:3px;stroke-linejoin:round}"
-            ".ttl{font-size:15px;font-weight:bold;fill:#000}</style>"
-        )
+        style = f"<style>{SVG_STYLE}</style>"
         defs = (
             f'<defs><clipPath id="{clip_id}"><rect x="{_num(self.left)}" y="{_num(self.top)}" '
             f'width="{_num(self.right - self.left)}" height="{_num(self.bottom - self.top)}"/></clipPath>'

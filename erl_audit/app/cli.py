@@ -204,28 +204,32 @@ def _fmt(v: float | None, spec: str, na: str = "N/A") -> str:
 
 
 def table_i(rows: Sequence[LogSummary]) -> str:
-    """The summary in the shape of the paper's Table I, one row per log file."""
+    """The summary in the shape of the paper's Table I, one row per log file, with the
+    recorded outcome beside the ERL-gated one."""
     w = max([28, *(len(Path(r.path).name) for r in rows)])
     head = (
-        f"{'log':<{w}} {'scenario':<9} {'trigger [s]':>11} {'clear. [m]':>10} "
-        f"{'energy [kJ]':>11}  {'from':<14} verdict"
+        f"{'log':<{w}} {'scenario':<9} {'trigger [s]':>11} {'recorded':>15}  "
+        f"{'gated clear. [m]':>16} {'energy [kJ]':>11}  {'gated from':<14} verdict"
     )
     lines = [head, "-" * len(head)]
     for r in rows:
         name = Path(r.path).name
         if r.error:
             lines.append(
-                f"{name:<{w}} {'':<9} {'':>11} {'':>10} {'':>11}  {'':<14} ERROR: {r.error}"
+                f"{name:<{w}} {'':<9} {'':>11} {'':>15}  {'':>16} {'':>11}  {'':<14} ERROR: {r.error}"
             )
             continue
+        rec = _fmt(r.recorded_clearance_m, "+.1f") + (" ran red" if r.recorded_ran_red else "")
         lines.append(
-            f"{name:<{w}} {r.scenario[:9]:<9} {_fmt(r.trigger_s, '.1f'):>11} "
-            f"{_fmt(r.clearance_m, '.1f'):>10} {_fmt(r.energy_kj, '.1f'):>11}  {r.gated_from:<14} {r.verdict}"
+            f"{name:<{w}} {r.scenario[:9]:<9} {_fmt(r.trigger_s, '.1f'):>11} {rec:>15}  "
+            f"{_fmt(r.clearance_m, '.1f'):>16} {_fmt(r.energy_kj, '.1f'):>11}  {r.gated_from:<14} {r.verdict}"
         )
     lines.append("")
     lines.append(
-        "trigger: first τ < τ_safe while the belief is before the stop bar; clearance and energy "
-        "of the ERL-gated drive ('recorded' when the vehicle was gated, else the counterfactual)."
+        "trigger: first τ < τ_safe while the belief is before the stop bar; recorded: the "
+        "recorded drive's clearance to the stop bar [m] (negative: it ended past the bar) and "
+        "whether it ran the red; gated clearance and energy: the ERL-gated drive ('recorded' "
+        "when the vehicle was gated, else the counterfactual)."
     )
     return "\n".join(lines)
 

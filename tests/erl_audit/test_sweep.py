@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import html
 import re
 from pathlib import Path
 
@@ -192,7 +193,10 @@ def test_sweep_cli(sweep_dir: Path, tmp_path: Path) -> None:
     page = (out / "sweep.html").read_text(encoding="utf-8")
     assert "<svg" in page and 'id="tradeoff"' in page and "configured 0.45" in page
     csp = re.search(r'Content-Security-Policy" content="([^"]+)"', page)
-    assert csp is not None and "script-src 'none'" in csp.group(1).replace("&#x27;", "'")
+    # the one policy of every page (the report's, the index's): the shared script by its hash
+    from reports.page import CSP
+
+    assert csp is not None and html.unescape(csp.group(1)) == CSP
 
 
 def test_sweep_cli_two_parameters_and_bad_log(sweep_dir: Path, tmp_path: Path) -> None:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import base64
 import hashlib
+import html
 import json
 import re
 from dataclasses import replace
@@ -84,6 +85,7 @@ def test_fleet_exit_code_and_folders(local_run: tuple[Path, int]) -> None:
         assert {p.name for p in (out / name).iterdir()} == {
             "audit.json",
             "timeline.parquet",
+            "evidence.parquet",
             "report.html",
             fleet.JOB_FILE,
         }
@@ -184,7 +186,7 @@ def test_index_page(local_run: tuple[Path, int]) -> None:
     # one script, allowed by its hash; every <style> block allowed by its hash; nothing remote
     csp = re.search(r'http-equiv="Content-Security-Policy" content="([^"]+)"', page)
     assert csp is not None
-    policy = csp.group(1).replace("&#x27;", "'")
+    policy = html.unescape(csp.group(1))
     assert "unsafe-inline" not in policy and "default-src 'none'" in policy
     (script,) = re.findall(r"<script>(.*?)</script>", page, re.S)
     digest = base64.b64encode(hashlib.sha256(script.encode()).digest()).decode()
@@ -219,7 +221,7 @@ def test_index_escapes_log_strings(tmp_path: Path) -> None:
     )
     page = render_index([row, ok], ignored=[evil])
     assert evil not in page
-    assert "&lt;script&gt;alert(&quot;x&quot;)&lt;/script&gt;" in page
+    assert "&lt;script&gt;alert(&#34;x&#34;)&lt;/script&gt;" in page  # jinja autoescape
     assert len(re.findall(r"<script>", page)) == 1
 
 
