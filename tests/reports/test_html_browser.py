@@ -234,3 +234,28 @@ def test_no_two_figure_labels_overlap_on_any_sample_report(
         finally:
             ctx.close()
     assert hits == []
+
+
+def test_printed_index_keeps_its_columns_and_a_legible_fail(
+    browser: Any, sample_reports: list[Path]
+) -> None:
+    index = sample_reports[0].parents[1] / "index.html"
+    ctx = browser.new_context(
+        viewport={"width": 700, "height": 1000}, offline=True
+    )  # A4 text width
+    try:
+        page = ctx.new_page()
+        page.goto(index.as_uri(), wait_until="load")
+        page.emulate_media(media="print")
+        table = page.locator("table#logs")
+        # every column inside the page: nothing cut off on the right
+        overflow = table.evaluate(
+            "t => t.getBoundingClientRect().right - document.body.clientWidth"
+        )
+        assert overflow <= 0.5
+        # FAIL keeps its colour as text (browsers do not print backgrounds by default)
+        rgb = page.locator("td.v-FAIL").first.evaluate("c => getComputedStyle(c).color")
+        r, g, b = (int(x) for x in rgb[rgb.index("(") + 1 : rgb.index(")")].split(",")[:3])
+        assert r > 120 and g < 60 and b < 60  # red on white, not white on a dropped background
+    finally:
+        ctx.close()
