@@ -73,3 +73,24 @@ def test_evidence_parquet_round_trip(tmp_path: object) -> None:
         assert a is not None and b is not None
         for col in a.names:
             np.testing.assert_array_equal(np.asarray(a[col]), np.asarray(b[col]), err_msg=name)
+
+
+def test_evidence_keeps_the_audited_signal_group_only() -> None:
+    # SPaT for two groups; group 2 is broadcast three times as often, but the stop bar is
+    # controlled by group 1: the monitor audits group 1, and so does the evidence
+    t1 = times(10.0, 1.0)
+    t2 = times(10.0, 3.0)
+    spat = {
+        "t_ns": np.concatenate([t1, t2]),
+        "signal_group": np.concatenate([np.ones(len(t1), np.int64), np.full(len(t2), 2)]),
+        "phase": np.array(["green"] * len(t1) + ["red"] * len(t2)),
+    }
+    order = np.argsort(spat["t_ns"], kind="stable")
+    spat = {k: np.asarray(v)[order] for k, v in spat.items()}
+    log = make_log(speed=5.0, belief=lambda x: 5.0 * x, bar_s_m=80.0, extra={"spat": spat})
+    ev = audit(log).evidence
+    assert ev.signal_groups == (1,)
+    rows = ev.get("spat")
+    assert rows is not None and len(rows) == len(t1)
+    assert set(np.asarray(rows["signal_group"]).tolist()) == {1}
+    assert set(np.asarray(rows["phase"]).tolist()) == {"green"}

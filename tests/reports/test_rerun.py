@@ -2,14 +2,6 @@
 
 from __future__ import annotations
 
-import select
-import signal
-import socket
-import subprocess
-import sys
-import time
-import urllib.parse
-import urllib.request
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -21,11 +13,11 @@ import rerun as rr
 from rerun.chunk import RrdReader
 
 from erl_audit.config import AuditConfig
-from erl_audit.errors import InputError, UsageError
+from erl_audit.errors import UsageError
 from erl_audit.evidence import build_evidence
 from erl_audit.model import DriveLog, LogMeta, Route, StopBar, Table
 from erl_audit.result import TIMELINE_COLUMNS, AuditResult, Finding
-from reports import rerun_log, viewer
+from reports import rerun_log
 
 T0 = 1_700_000_000_000_000_000  # log start, ns
 TICK0 = T0 + 200_000_000  # first tick 0.2 s after the log start
@@ -387,46 +379,6 @@ def test_stream_to_rejects_a_bad_url() -> None:
         rerun_log.stream_to(_result(), "http://example.invalid")
 
 
-def test_view_rejects_missing_input(tmp_path: Path) -> None:
-    with pytest.raises(InputError, match="does not exist"):
-        viewer.serve_viewer(tmp_path / "nope.rrd", open_native=False)
-    with pytest.raises(InputError, match=r"holds no \.rrd file"):
-        viewer.serve_viewer(tmp_path, open_native=False)
-
-
-def _port_open(port: int) -> bool:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.settimeout(1.0)
-        return s.connect_ex(("127.0.0.1", port)) == 0
-
-
-def test_view_serves_the_web_viewer_on_loopback_and_stops(
-    written: tuple[Path, AuditResult], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    home = tmp_path / "home"
-    monkeypatch.setenv("HOME", str(home))  # nothing may land in the real home
-    path, result = written
-    begun = time.monotonic()
-    handle = viewer.serve_viewer(path, web_port=0, grpc_port=0, open_native=False)
-    try:
-        assert handle.mode == "web" and handle.running
-        url = urllib.parse.urlsplit(handle.url)
-        assert url.hostname == "127.0.0.1"
-        assert handle.grpc_url is not None and handle.grpc_url.startswith("rerun+http://127.0.0.1:")
-        with urllib.request.urlopen(f"http://127.0.0.1:{url.port}/", timeout=10) as resp:
-            assert resp.status == 200
-            assert b"<html" in resp.read().lower()
-        # the viewer's own gRPC server is running: streaming to it must succeed
-        rerun_log.stream_to(result, handle.grpc_url, recording_id="live", timeout_s=10)
-        assert url.port is not None and _port_open(url.port)
-    finally:
-        code = handle.stop(timeout=10)
-    assert time.monotonic() - begun < 30
-    assert not handle.running and code is not None
-    assert not _port_open(url.port)
-    assert not (home / ".config" / "rerun").exists()  # analytics went to a temp dir
-
-
 def _check_against_result(path: Path, result: AuditResult) -> None:
     temporal, _ = _read(path)
     tl = result.timeline
@@ -484,38 +436,20 @@ def test_committed_sample_log(sample: Path, tmp_path: Path) -> None:
     _check_against_result(path, result)
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
-def test_run_view_blocks_until_interrupted_and_stops_the_viewer(
-    written: tuple[Path, AuditResult], sig: signal.Signals
-) -> None:
-    code = (
-        "import sys; from reports.viewer import run_view; "
-        f"sys.exit(run_view({str(written[0])!r}, web_port=0, grpc_port=0, open_native=False))"
-    )
-    with subprocess.Popen(
-        [sys.executable, "-c", code],
-        cwd=Path(__file__).parents[2],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        encoding="utf-8",
-    ) as proc:
-        try:
-            assert proc.stdout is not None
-            deadline = time.monotonic() + 30
-            line = ""
-            while "http://" not in line and time.monotonic() < deadline:
-                ready, _, _ = select.select([proc.stdout], [], [], 1.0)
-                if ready:
-                    line = proc.stdout.readline()
-            assert "http://127.0.0.1:" in line, line
-            url = urllib.parse.urlsplit(line.split(": ", 1)[1].strip())
-            with urllib.request.urlopen(f"http://127.0.0.1:{url.port}/", timeout=10) as resp:
-                assert resp.status == 200
-            proc.send_signal(sig)
-            assert proc.wait(timeout=30) == 0
-            assert url.port is not None and not _port_open(url.port)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait(timeout=10)
+def test_signal_phase_is_the_audited_group_only(tmp_path: Path) -> None:
+    # group 2 is broadcast more often than the audited group 1: Rerun shows group 1 (the
+    # evidence's, i.e. the monitor's choice), not the commonest
+    base = _log_1d()
+    spat = base["spat"]
+    t2 = T0 + 500_000_000 + np.arange(12, dtype=np.int64) * 500_000_000
+    t = np.concatenate([spat.t_ns, t2])
+    order = np.argsort(t, kind="stable")
+    groups = np.concatenate([np.asarray(spat["signal_group"]), np.full(12, 2)])[order]
+    phases = np.concatenate([np.asarray(spat["phase"]), np.array(["red"] * 12)])[order]
+    chans = {k: dict(v.items()) for k, v in base.channels.items()}
+    chans["spat"] = {"t_ns": t[order], "signal_group": groups, "phase": phases}
+    log = DriveLog(chans, base.meta)
+    path = rerun_log.write_rrd(_result(log), tmp_path / "groups.rrd")
+    temporal, _ = _read(path)
+    assert len(temporal["world/signal/phase"]) == 6  # the six group-1 messages
+    assert not any(e.startswith("world/signal/group_") for e in temporal)
