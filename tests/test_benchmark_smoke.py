@@ -16,6 +16,8 @@ sys.path.insert(0, str(REPO / "benchmarks"))
 import generate  # noqa: E402
 import run  # noqa: E402
 
+pytestmark = pytest.mark.slow  # integration: the CLI, fleet runs, Dask, benchmarks
+
 
 def _speed_files_clean() -> bool:
     """True when the speed-only core files have no uncommitted change against HEAD."""

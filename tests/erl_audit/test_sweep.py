@@ -167,6 +167,7 @@ def sweep_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return d
 
 
+@pytest.mark.slow
 def test_sweep_cli(sweep_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "sw"
     code = cli.main(
@@ -199,6 +200,7 @@ def test_sweep_cli(sweep_dir: Path, tmp_path: Path) -> None:
     assert csp is not None and html.unescape(csp.group(1)) == CSP
 
 
+@pytest.mark.slow
 def test_sweep_cli_two_parameters_and_bad_log(sweep_dir: Path, tmp_path: Path) -> None:
     src = tmp_path / "src"
     src.mkdir()

@@ -35,6 +35,8 @@ from readers.native_csv import write_csv
 from readers.native_mcap import write_mcap
 from reports.fleet_html import render_index
 
+pytestmark = pytest.mark.slow  # integration: the CLI, fleet runs, Dask, benchmarks
+
 GOOD = 4  # audited logs in the fleet folder
 BAD = 2  # truncated.mcap, empty.mcap
 
