@@ -4,8 +4,8 @@ audits of the same logs), in the style of the audit report.
 The page is rendered from the ``diff.json`` document and, for every changed approach whose
 two timelines exist, an :class:`Overlay` of the two trust traces (old and new τ against
 τ_safe, both revocation times marked). It shares the report's stylesheet
-(``templates/_report.css``), its table-sorting script and its Content-Security-Policy
-(:data:`reports.html.CSP`: no network, the one inline script allowed by its sha256).
+and page frame (:func:`reports.page.render_page`: the one stylesheet, the one sort/filter
+script and the one Content-Security-Policy, no network).
 Every string from a log goes through jinja2's autoescaping or :func:`reports.svg.esc`.
 """
 
@@ -22,7 +22,8 @@ import numpy.typing as npt
 from markupsafe import Markup
 
 from reports import svg
-from reports.html import _SORT_JS, CSP, S_TAU, S_TAU_SAFE, _env
+from reports.figures.common import S_TAU, S_TAU_SAFE
+from reports.page import render_page
 from reports.svg import Axes, Style
 
 F64 = npt.NDArray[np.float64]
@@ -148,26 +149,20 @@ def render_diff_html(doc: Mapping[str, Any], overlays: Sequence[Overlay] = ()) -
         own = [c for c in lg["manifest"] if c["text"] not in common]
         details.append({"id": f"log-{n + 1}", "log": lg, "approaches": aps, "manifest": own})
     banner_cls, banner_word, banner_line = BANNER[worst]
-    html: str = (
-        _env()
-        .get_template("diff.html.j2")
-        .render(
-            csp=CSP,
-            script=Markup(_SORT_JS),
-            title=f"erl-audit diff — {doc['old']['spec']} → {doc['new']['spec']}",
-            doc=doc,
-            summary=summary,
-            banner_cls=banner_cls,
-            banner_word=banner_word,
-            banner_line=banner_line,
-            details=details,
-            regs=[(d, r) for d in details for r in d["log"]["regressions"]],
-            shared_only=sum(
-                1 for lg in doc["logs"] if lg["status"] == "other" and not lg["listed"]
-            ),
-            notes=list(dict.fromkeys([*doc["old"]["notes"], *doc["new"]["notes"]])),
-            cell=_cell,
-        )
+    html: str = render_page(
+        "diff.html.j2",
+        page_class="diff",
+        title=f"erl-audit diff — {doc['old']['spec']} → {doc['new']['spec']}",
+        doc=doc,
+        summary=summary,
+        banner_cls=banner_cls,
+        banner_word=banner_word,
+        banner_line=banner_line,
+        details=details,
+        regs=[(d, r) for d in details for r in d["log"]["regressions"]],
+        shared_only=sum(1 for lg in doc["logs"] if lg["status"] == "other" and not lg["listed"]),
+        notes=list(dict.fromkeys([*doc["old"]["notes"], *doc["new"]["notes"]])),
+        cell=_cell,
     )
     return html
 

@@ -17,6 +17,7 @@ import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from erl_audit.app import report as report_command
 from erl_audit.app.diff import add_diff_parser, run_diff
 from erl_audit.app.exit_codes import EXIT_FINDINGS, EXIT_INPUT, EXIT_INTERNAL, EXIT_OK
 from erl_audit.app.pipeline import (
@@ -37,6 +38,7 @@ examples:
   erl-audit audit drive.mcap --no-rrd -o out        one log, HTML report and audit.json only
   erl-audit info drive.mcap                         what a log holds and how it will be read
   erl-audit view out/S3_eco_only/audit.rrd          open the trust timeline in Rerun
+  erl-audit report out                              rebuild the reports from the audit outputs
   erl-audit config > my.toml                        the default configuration, to edit
 """
 
@@ -195,6 +197,7 @@ def build_parser() -> argparse.ArgumentParser:
     pw.add_argument("-o", "--out", type=Path, default=Path("sweep_out"))
     _add_execution(pw)
     add_diff_parser(sub)
+    report_command.add_parser(sub)
     return parser
 
 
@@ -402,7 +405,7 @@ def cmd_info(ns: argparse.Namespace) -> int:
 
 
 def cmd_view(ns: argparse.Namespace) -> int:
-    from reports.rerun_log import run_view
+    from reports.viewer import run_view
 
     rrds: list[Path] = []
     for p in ns.path:
@@ -413,10 +416,11 @@ def cmd_view(ns: argparse.Namespace) -> int:
             continue
         import tempfile
 
+        from erl_audit.artifacts import roundtrip
         from erl_audit.engine import audit
         from reports.rerun_log import write_rrd
 
-        result = audit(open_log(p, ns.mapping, ns.route), load_config(ns.config))
+        result = roundtrip(audit(open_log(p, ns.mapping, ns.route), load_config(ns.config)))
         tmp = Path(tempfile.mkdtemp(prefix="erl-audit-view-"))
         rrds.append(write_rrd(result, tmp / "audit.rrd"))
     return run_view(
@@ -437,6 +441,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "config": cmd_config,
     "sweep": cmd_sweep,
     "diff": run_diff,
+    "report": report_command.cmd_report,
 }
 
 

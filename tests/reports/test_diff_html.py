@@ -7,7 +7,7 @@ from markupsafe import escape
 
 from erl_audit.app.diff import AuditSet, LogAudit, diff_document, diff_sets
 from reports.diff_html import Overlay, overlay_svg, render_diff_html
-from reports.html import _SORT_JS, CSP
+from reports.page import _SORT_JS, CSP
 from tests.reports.conftest import PAYLOADS
 
 NS = 1_000_000_000

@@ -15,7 +15,9 @@ import pytest
 
 from erl_audit.result import AuditResult
 from reports import svg
-from reports.html import _SORT_JS, CSP, integrity_counts, render_report, write_report
+from reports.figures.common import integrity_counts
+from reports.html import render_report, write_report
+from reports.page import _SORT_JS, CSP
 from tests.reports.conftest import PAYLOADS, make_s3_result
 
 
@@ -174,7 +176,10 @@ def test_self_contained_strict_csp_and_hashed_script(s3_html: str) -> None:
 
 def test_figures_are_inline_svg_with_drawn_paths_and_decimation(s3_html: str) -> None:
     svgs = re.findall(r"<svg\b.*?</svg>", s3_html, flags=re.S)
-    assert len(svgs) == 7  # positions, speed, residuals, trust, admissibility, integrity, lanes
+    # positions, speed, residuals, trust, admissibility, error vs bound (the log has truth),
+    # integrity, lanes; no gap figure: the log has no lead channel
+    assert len(svgs) == 8
+    assert 'id="fig-error"' in s3_html and 'id="fig-gap"' not in s3_html
     for s in svgs:
         assert len(re.findall(r'<path d="M', s)) >= 3
     # print-safe: no font smaller than 12 px inside the figures
@@ -336,24 +341,28 @@ def _as_2d(res: AuditResult) -> AuditResult:
     """The fixture turned into a 2-D log without a route (positions on a 30° line)."""
     from dataclasses import replace as dc_replace
 
+    from erl_audit.evidence import build_evidence
     from erl_audit.model import DriveLog
+    from tests.reports.conftest import make_s3_log_result
 
+    src, _ = make_s3_log_result()
     c, s_ = np.cos(np.pi / 6), np.sin(np.pi / 6)
     chans: dict[str, dict[str, np.ndarray]] = {}
-    for name, tb in res.log.channels.items():
+    for name, tb in src.channels.items():
         cols = {k: np.asarray(v) for k, v in tb.items()}
         if "s_m" in cols:
             s = cols.pop("s_m")
             cols["x_m"], cols["y_m"] = s * c, s * s_
         chans[name] = cols
-    log = DriveLog(chans, dc_replace(res.log.meta, route=None), res.log.quality)
+    log = DriveLog(chans, dc_replace(src.meta, route=None), src.quality)
     s_hat = np.asarray(res.timeline["s_hat_m"], dtype=np.float64)
     nan = np.full(len(s_hat), np.nan)
     tl = res.timeline.with_columns(
         x_hat_m=s_hat * c, y_hat_m=s_hat * s_, s_hat_m=nan, dist_to_go_m=nan
     )
     aps = tuple(dc_replace(a, stop_bar=None) for a in res.approaches)
-    return dc_replace(res, log=log, timeline=tl, approaches=aps)
+    ev = build_evidence(log, res.config, tl.t_ns, (None,))
+    return dc_replace(res, evidence=ev, timeline=tl, approaches=aps)
 
 
 def test_two_d_log_gets_a_plan_view_and_no_admissibility_figure(s3_result: AuditResult) -> None:
@@ -371,3 +380,41 @@ def test_empty_timeline_still_renders(s3_result: AuditResult) -> None:
     page = render_report(dc_replace(s3_result, timeline=empty, approaches=()))
     assert "The audit produced no ticks" in page
     assert "<svg" not in page
+
+
+def test_gap_figure_exactly_when_the_log_has_a_lead() -> None:
+    from erl_audit.artifacts import roundtrip
+    from erl_audit.engine import audit
+    from erl_audit.simulate import simulate
+
+    res = roundtrip(audit(simulate("S5", "eco_only")))  # a braking lead
+    page = render_report(res)
+    assert 'id="fig-gap"' in page
+    m = res.approaches[0].recorded.min_gap_m
+    assert m is not None and f"minimum {m:.1f} m" in page  # the metric table's minimum
+    assert f"g_min = {res.config.g_min_m:g} m" in page
+    no_lead = render_report(roundtrip(audit(simulate("S3", "eco_only"))))
+    assert 'id="fig-gap"' not in no_lead
+
+
+def test_error_bound_figure_exactly_when_truth_exists() -> None:
+    assert 'id="fig-error"' in render_report(make_s3_result())
+    assert 'id="fig-error"' not in render_report(make_s3_result(with_truth=False))
+
+
+def test_semantic_unavailable_is_said_once(s3_result: AuditResult) -> None:
+    from dataclasses import replace as dc_replace
+
+    note = "The log has no SPaT channel: semantic monitoring was unavailable (s = 0)."
+    res = dc_replace(s3_result, semantic_available=False, notes=(note,))
+    page = render_report(res)
+    assert page.lower().count("semantic monitoring was unavailable") == 1
+
+
+def test_tau_in_the_narrative_never_rounds_onto_tau_safe() -> None:
+    from reports.format import _compared
+
+    assert _compared(0.447, 0.45) == "0.447"
+    assert _compared(0.4499, 0.45) == "0.4499"
+    assert _compared(0.30, 0.45) == "0.30"
+    assert _compared(0.45, 0.45) == "0.45"
