@@ -13,7 +13,7 @@ import numpy as np
 
 from erl_audit import __version__
 from erl_audit.config import SPEC_VERSION, AuditConfig
-from erl_audit.findings import build_findings, verdict_of
+from erl_audit.findings import build_findings, integrity_ticks, verdict_of
 from erl_audit.metrics import approach_results
 from erl_audit.model import DriveLog
 from erl_audit.result import AUTH_FALLBACK, AuditResult
@@ -25,9 +25,9 @@ def recomputed_revocation_ns(log: DriveLog, config: AuditConfig | None = None) -
     authority (before or after the stop bar), or None (also when there is no approach)."""
     cfg = config or AuditConfig()
     c = compute(log, cfg)
-    if not c.bounds:
+    if not c.approaches:
         return None
-    a, b = c.bounds[0]
+    a, b = c.approaches[0].bounds
     auth = c.timeline["authority"][a:b]
     hit = np.nonzero(auth == AUTH_FALLBACK)[0]
     return int(c.timeline.t_ns[a + int(hit[0])]) if len(hit) else None
@@ -78,4 +78,6 @@ def audit(log: DriveLog, config: AuditConfig | None = None) -> AuditResult:
         manifest=manifest,
         semantic_available=c.semantic_available,
         notes=tuple(notes),
+        sensors=dict(c.availability),
+        integrity_ticks=integrity_ticks(c, cfg),
     )

@@ -4,12 +4,14 @@ attribution and one plain-English sentence; and the verdict."""
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
 from erl_audit import monitor as m
+from erl_audit import wording as wd
 from erl_audit.config import AuditConfig
 from erl_audit.model import DriveLog
 from erl_audit.result import (
@@ -17,14 +19,21 @@ from erl_audit.result import (
     AUTH_FALLBACK,
     AUTH_MANUAL,
     AUTH_UNKNOWN,
+    COMPONENTS,
     CONSTRAINT_LEAD,
     CONSTRAINT_NONE,
+    INTEGRITY_CLASSES,
     SEVERITY_RANK,
     ApproachResult,
     Attribution,
+    AttributionSource,
+    Component,
     Finding,
+    FindingKind,
+    IntegrityClass,
     Severity,
     Verdict,
+    crossed_on_stop_phase,
 )
 from erl_audit.timeline import Computed
 
@@ -106,23 +115,6 @@ def severity_table_markdown() -> str:
     return "\n".join(rows) + "\n"
 
 
-_COMPONENT_WORDS = {
-    "positional": "the positional residual",
-    "semantic": "the semantic residual",
-    "interaction": "the interaction residual",
-}
-_SOURCE_WORDS = {
-    "gnss": "the GNSS innovation",
-    "lidar": "the LiDAR innovation",
-    "blackout": "the loss of every external position sensor (blackout penalty)",
-    "timing_mismatch": "a signal-timing mismatch",
-    "staleness": "stale SPaT",
-    "phase_contradiction": "a perceived phase contradicting SPaT",
-    "lead": "a braking or slower lead vehicle",
-    "priority": "a priority / preemption request",
-}
-
-
 def intervals(
     flag: BoolA, t: I64, dt_ns: int, merge_gap_ns: int = 0
 ) -> list[tuple[int, int, int, int]]:
@@ -148,16 +140,19 @@ def attribute(
 ) -> Attribution:
     """Which component drove τ down at tick i: the one whose share of r̄ rose most over the
     preceding window; its source is the sensor or indicator behind it."""
-    comps = {
+    comps: dict[Component, F64] = {
         "positional": np.asarray(tl["r_bar_pos_m"], dtype=np.float64),
         "semantic": np.asarray(tl["r_bar_sem_m"], dtype=np.float64),
         "interaction": np.asarray(tl["r_bar_int_m"], dtype=np.float64),
     }
     j = max(0, i - round(ATTRIBUTION_WINDOW_S / config.dt_s))
-    total = float(np.asarray(tl["r_bar_m"])[i]) or 1.0
-    shares = {k: float(v[i]) / total for k, v in comps.items()}
+    r_bar = np.asarray(tl["r_bar_m"], dtype=np.float64)
+    total = float(r_bar[i]) or 1.0
+    total_before = float(r_bar[j]) or 1.0
+    shares: dict[str, float] = {k: float(v[i]) / total for k, v in comps.items()}
+    shares_before: dict[str, float] = {k: float(v[j]) / total_before for k, v in comps.items()}
     rise = {k: float(v[i] - v[j]) for k, v in comps.items()}
-    component = max(rise, key=lambda k: (rise[k], shares[k]))
+    component: Component = max(COMPONENTS, key=lambda k: (rise[k], shares[k]))
 
     def val(name: str) -> float:
         return float(np.asarray(tl[name], dtype=np.float64)[i])
@@ -174,6 +169,7 @@ def attribute(
         "rho_lead": val("rho_lead"),
         "rho_priority": val("rho_priority"),
     }
+    source: AttributionSource
     if component == "positional":
         dg, dl = values["delta_gnss_m"], values["delta_lidar_m"]
         if not np.isfinite(dg) and not np.isfinite(dl):
@@ -181,7 +177,7 @@ def attribute(
         else:
             source = "gnss" if np.nan_to_num(dg, nan=-1) >= np.nan_to_num(dl, nan=-1) else "lidar"
     elif component == "semantic":
-        sub = {
+        sub: dict[AttributionSource, float] = {
             "timing_mismatch": values["s_timing"],
             "staleness": values["s_stale"],
             "phase_contradiction": values["s_contra"],
@@ -189,7 +185,16 @@ def attribute(
         source = max(sub, key=sub.__getitem__)
     else:
         source = "lead" if values["rho_lead"] >= values["rho_priority"] else "priority"
-    return Attribution(component, source, shares, values)
+    return Attribution(
+        component,
+        source,
+        shares,
+        values,
+        shares_before=shares_before,
+        parts_before_m={k: float(v[j]) for k, v in comps.items()},
+        parts_m={k: float(v[i]) for k, v in comps.items()},
+        window_s=(i - j) * config.dt_s,
+    )
 
 
 def _with_signal_times(
@@ -198,11 +203,11 @@ def _with_signal_times(
     """For a semantic attribution, the green windows behind it (seconds from the log start,
     NaN where open or unknown): the premise (g0_*) and what the latest SPaT announced (g_*),
     and the age of that SPaT message."""
-    spat = log.get("spat")
-    if att.component != "semantic" or spat is None:
+    app = c.approaches[ap.index]
+    rows = app.signal.rows
+    if att.component != "semantic" or rows is None:
         return att
-    group = c.groups[ap.index]
-    rows = spat if group is None else spat.take(spat["signal_group"] == group)
+    group = app.signal.group
     t_k = int(c.timeline.t_ns[i])
     j = int(np.searchsorted(rows.t_ns, t_k, side="right")) - 1
     start = log.start_ns
@@ -210,7 +215,7 @@ def _with_signal_times(
     def sec(v: float | int | None) -> float:
         return float("nan") if v is None or not np.isfinite(v) else (float(v) - start) / NS
 
-    p0, p1 = c.premises[ap.index]
+    p0, p1 = app.premise_start_ns, app.premise_end_ns
     extra = {"g0_start_s": sec(p0), "g0_end_s": sec(p1)}
     if j >= 0:
         extra["spat_age_s"] = (t_k - int(rows.t_ns[j])) / NS
@@ -218,81 +223,20 @@ def _with_signal_times(
             g_s, g_e, _ = m.green_windows(rows)
             extra["g_start_s"] = sec(g_s[j])
             extra["g_end_s"] = sec(g_e[j])
-    return Attribution(att.component, att.source, att.shares, {**att.values, **extra})
-
-
-def explain(att: Attribution) -> str:
-    v = att.values
-    src = _SOURCE_WORDS[att.source]
-    if att.source in ("gnss", "lidar"):
-        nums = ", ".join(
-            f"{k} {v[f'delta_{k}_m']:.1f} m"
-            for k in ("gnss", "lidar")
-            if np.isfinite(v[f"delta_{k}_m"])
-        )
-        detail = f"innovations {nums}"
-    elif att.source == "blackout":
-        detail = f"r_pos {v['r_pos_m']:.1f} m"
-    elif att.source == "timing_mismatch":
-        detail = f"timing mismatch {v['s_timing']:.2f}"
-    elif att.source == "staleness":
-        detail = f"staleness {v['s_stale']:.2f}"
-    elif att.source == "phase_contradiction":
-        detail = "contradiction 1"
-    elif att.source == "lead":
-        detail = f"lead indicator {v['rho_lead']:.2f}"
-    else:
-        detail = "priority request active"
-    share = att.shares[att.component]
-    return f"{_COMPONENT_WORDS[att.component]} ({src}: {detail}; {share:.0%} of r̄)"
-
-
-def _s(t_ns: int, start_ns: int) -> str:
-    return f"{(t_ns - start_ns) / NS:.1f} s"
-
-
-def _pos(x: float) -> str:
-    """A positive excess in metres, never shown as 0.0 (it supports a "> " comparison)."""
-    return f"{x:.1f}" if x >= 0.05 else f"{x:.2g}"
-
-
-def _m(x: float | None) -> str:
-    return "n/a" if x is None else f"{x:.1f} m"
-
-
-def _outcome_words(ap: ApproachResult) -> str:
-    cf = ap.counterfactual
-    rec = ap.recorded
-    parts = []
-    if cf is not None:
-        where = (
-            f"stopped {cf.clearance_m:.1f} m before the stop bar"
-            if cf.clearance_m is not None and cf.clearance_m >= 0
-            else f"stopped {-cf.clearance_m:.1f} m past the stop bar"
-            if cf.clearance_m is not None
-            else "stopped"
-        )
-        parts.append(
-            f"the ERL-gated vehicle would have {where} using {cf.energy_traction_kj:.1f} kJ "
-            f"(recorded: clearance {_m(rec.clearance_m)}, {rec.energy_traction_kj:.1f} kJ)"
-        )
-    return "; ".join(parts)
+    return replace(att, values={**att.values, **extra})
 
 
 def _broke(log: DriveLog, ap: ApproachResult, config: AuditConfig, t_from: int) -> list[str]:
     """The constraints the recorded drive broke at or after ``t_from`` (the revocation)."""
     rec = ap.recorded
-    out = []
-    if rec.red_crossing_ns is not None and rec.red_crossing_ns >= t_from:
-        out.append("crossed the stop bar on red")
+    gap: float | None = None
     lead = log.get("lead")
     if lead is not None:
         w = (lead.t_ns >= t_from) & (lead.t_ns <= ap.t_end_ns)
         if w.any():
             gap = float(np.min(lead.f("gap_m")[w]))
-            if gap < config.g_min_m:
-                out.append(f"closed to {gap:.1f} m behind the lead (g_min {config.g_min_m:g} m)")
-    return out
+    red = rec.red_crossing_ns is not None and rec.red_crossing_ns >= t_from
+    return wd.broke_words(red, gap, config.g_min_m)
 
 
 def _revocation_findings(
@@ -305,23 +249,21 @@ def _revocation_findings(
         return out
     i = int(np.searchsorted(tl.t_ns, ap.revocation_ns))
     att = _with_signal_times(attribute(dict(tl.items()), i, config), log, c, ap, i)
-    why = explain(att)
+    why = wd.attribution_sentence(att)
     tau = att.values["tau"]
     # the Table I trigger is set only while ŝ is before the bar; with no bar, there is none
     before_bar: bool | None = ap.trigger_ns is not None if ap.stop_bar is not None else None
     active = int(tl["constraint"][i]) != CONSTRAINT_NONE
     broke = _broke(log, ap, config, ap.revocation_ns)
-    cf_words = _outcome_words(ap)
+    cf_words = wd.gated_outcome_words(ap.recorded, ap.counterfactual)
     togo = float(tl.f("dist_to_go_m")[i])
-    if ap.stop_bar is None or not np.isfinite(togo):
-        where = ""
-    elif togo > 0:
-        where = f", {togo:.0f} m before the stop bar"
-    else:
-        where = f", {-togo:.0f} m past the stop bar"
-    head = (
-        f"Trust fell to {tau:.3f} (< τ_safe {config.tau_safe:g}) at t = "
-        f"{_s(ap.revocation_ns, start)}{where}, driven by {why}"
+    head = wd.revocation_head(
+        tau,
+        config.tau_safe,
+        ap.revocation_ns,
+        start,
+        None if ap.stop_bar is None else togo,
+        why,
     )
     evidence: dict[str, float | int | str | bool | None] = {
         "t_trig_s": (ap.revocation_ns - start) / NS,
@@ -347,9 +289,6 @@ def _revocation_findings(
         assert ap.recorded_revocation_ns is not None
         j = int(np.searchsorted(tl.t_ns, ap.recorded_revocation_ns))
         manual = int(tl["authority_recorded"][min(j, len(tl) - 1)]) == AUTH_MANUAL
-        how = (
-            "the driver took over (manual mode)" if manual else "the vehicle revoked eco authority"
-        )
         out.append(
             Finding(
                 "confirmed_revocation",
@@ -357,7 +296,7 @@ def _revocation_findings(
                 ap.revocation_ns,
                 end,
                 ap.index,
-                f"{head}; {how} at {_s(ap.recorded_revocation_ns, start)}, as the gate requires.",
+                wd.confirmed_sentence(head, manual, ap.recorded_revocation_ns, start),
                 evidence,
                 att,
             )
@@ -372,27 +311,17 @@ def _revocation_findings(
                 ap.revocation_ns,
                 ap.recorded_revocation_ns,
                 ap.index,
-                f"{head}; the vehicle revoked eco authority only at "
-                f"{_s(ap.recorded_revocation_ns, start)}, {ap.time_to_alert_s:.1f} s late"
-                + (f", and {' and '.join(broke)}" if broke else "")
-                + (f"; {cf_words}" if cf_words else "")
-                + ".",
+                wd.late_sentence(
+                    head, ap.recorded_revocation_ns, start, ap.time_to_alert_s, broke, cf_words
+                ),
                 {**evidence, "time_to_alert_s": ap.time_to_alert_s},
                 att,
             )
         )
     else:
-        kind = "missed_revocation" if ap.outcome == "missed" else "revocation_required"
+        kind: FindingKind = "missed_revocation" if ap.outcome == "missed" else "revocation_required"
         mattered = before_bar or active or ap.stop_bar is None
         sev = severity(kind, "broke" if broke else "mattered" if mattered else "after_bar")
-        if kind == "missed_revocation":
-            did = ", but the vehicle kept eco-driving" + (
-                f" and {' and '.join(broke)}" if broke else ""
-            )
-        else:
-            did = " (the log has no control channel to show what the vehicle did)" + (
-                f"; the recorded trajectory then {' and '.join(broke)}" if broke else ""
-            )
         out.append(
             Finding(
                 kind,
@@ -400,9 +329,7 @@ def _revocation_findings(
                 ap.revocation_ns,
                 end,
                 ap.index,
-                f"{head}; eco authority should have been revoked{did}"
-                + (f"; {cf_words}" if cf_words else "")
-                + ".",
+                wd.required_sentence(head, kind == "missed_revocation", broke, cf_words),
                 evidence,
                 att,
             )
@@ -450,8 +377,7 @@ def _admissibility_findings(
     for i0, i1, t0, t1 in intervals(inad, t, dt_ns, merge_gap_ns=NS):
         sl = slice(i0, i1)
         lemma = bool(np.any(tau[sl] >= config.tau_safe))
-        kind_c = int(tl["constraint"][a + i0])
-        what = "a braking lead" if kind_c == CONSTRAINT_LEAD else "the stop bar"
+        lead = int(tl["constraint"][a + i0]) == CONSTRAINT_LEAD
         neg = int(np.sum(inad[sl] & (margin[sl] < 0)))
         out.append(
             Finding(
@@ -460,14 +386,16 @@ def _admissibility_findings(
                 t0,
                 t1,
                 sp.approach,
-                f"From {_s(t0, start)} to {_s(t1, start)} eco authority was held ({source}) while "
-                f"trust {float(np.min(tau[sl])):.2f} was below the Theorem 1 threshold "
-                f"τ_adm up to {float(np.max(tau_adm[sl])):.2f} for {what}"
-                + (f" (margin < 0 on {neg} tick(s): no trust level was enough)" if neg else "")
-                + (
-                    f": τ_safe {config.tau_safe:g} was not conservative here (Lemma 1's premise failed)."
-                    if lemma
-                    else "."
+                wd.inadmissible_sentence(
+                    t0,
+                    t1,
+                    start,
+                    source,
+                    float(np.min(tau[sl])),
+                    float(np.max(tau_adm[sl])),
+                    lead,
+                    neg,
+                    config.tau_safe if lemma else None,
                 ),
                 {
                     "authority_source": source,
@@ -483,12 +411,7 @@ def _admissibility_findings(
     pnr = held & active & (margin < 0)
     for i0, i1, t0, t1 in intervals(pnr, t, dt_ns, merge_gap_ns=NS):
         sl = slice(i0, i1)
-        kind_c = int(tl["constraint"][a + i0])
-        what = (
-            "a braking lead"
-            if kind_c == CONSTRAINT_LEAD
-            else "the stop bar (signal not green at the ETA)"
-        )
+        lead = int(tl["constraint"][a + i0]) == CONSTRAINT_LEAD
         out.append(
             Finding(
                 "point_of_no_return",
@@ -496,9 +419,7 @@ def _admissibility_findings(
                 t0,
                 t1,
                 sp.approach,
-                f"From {_s(t0, start)} eco authority was held ({source}) past the point of no "
-                f"return for {what}: the fallback could no longer stop in time "
-                f"(margin down to {float(np.min(margin[sl])):.1f} m).",
+                wd.point_of_no_return_sentence(t0, start, source, lead, float(np.min(margin[sl]))),
                 {
                     "authority_source": source,
                     "min_margin_m": float(np.min(margin[sl])),
@@ -532,31 +453,14 @@ def _spurious_findings(
                 t0,
                 t1,
                 ap.index,
-                f"From {_s(t0, log.start_ns)} to {_s(t1, log.start_ns)} the vehicle was in fallback "
-                f"although the recomputed trust stayed at or above τ_safe {config.tau_safe:g} "
-                f"(min {float(tau.min()):.2f}): eco authority was revoked for nothing.",
+                wd.spurious_sentence(t0, t1, log.start_ns, config.tau_safe, float(tau.min())),
                 {"min_tau": float(tau.min()), "duration_s": (t1 - t0) / NS},
             )
         )
     return out
 
 
-#: the integrity classes of a bound violation, with the words for them (DESIGN §5)
-_BOUND_CLASSES: tuple[tuple[str, str], ...] = (
-    ("misleading", "exceeded the trust-implied bound σ_r·ln(1/τ), within the alert limit"),
-    (
-        "hazardously_misleading",
-        "exceeded the alert limit while the trust-implied bound was below it (trust above τ_safe)",
-    ),
-    (
-        "misleading_while_unavailable",
-        "exceeded the trust-implied bound, which was already at or above the alert limit "
-        "(trust at or below τ_safe)",
-    ),
-)
-
-
-def bound_classes(error_m: F64, bound_m: F64, alert_limit_m: float) -> dict[str, BoolA]:
+def bound_classes(error_m: F64, bound_m: F64, alert_limit_m: float) -> dict[IntegrityClass, BoolA]:
     """Every tick whose position error exceeds the trust-implied bound (by more than float
     noise) in exactly one integrity class: misleading (error ≤ AL), hazardously misleading
     (bound < AL < error), misleading while unavailable (AL ≤ bound < error)."""
@@ -571,7 +475,13 @@ def bound_classes(error_m: F64, bound_m: F64, alert_limit_m: float) -> dict[str,
     }
 
 
-def _bound_findings(log: DriveLog, c: Computed, sp: Span, config: AuditConfig) -> list[Finding]:
+def _bound_findings(
+    log: DriveLog,
+    c: Computed,
+    sp: Span,
+    config: AuditConfig,
+    all_flags: Mapping[IntegrityClass, BoolA],
+) -> list[Finding]:
     tl = c.timeline
     a, b = sp.a, sp.b
     pe = tl.f("error_m")[a:b]
@@ -582,9 +492,9 @@ def _bound_findings(log: DriveLog, c: Computed, sp: Span, config: AuditConfig) -
     t = tl.t_ns[a:b]
     dt_ns = round(config.dt_s * NS)
     start = log.start_ns
-    flags = bound_classes(pe, pl, al)
+    flags = {k: v[a:b] for k, v in all_flags.items()}
     out = []
-    for name, words in _BOUND_CLASSES:
+    for name in INTEGRITY_CLASSES:
         flag = flags[name]
         # the stretches cover violating ticks only (no merging across clean ticks)
         runs = intervals(flag, t, dt_ns)
@@ -592,9 +502,8 @@ def _bound_findings(log: DriveLog, c: Computed, sp: Span, config: AuditConfig) -
             continue
         excess = float(np.max((pe - pl)[flag]))
         over_al = float(np.max(pe[flag] - al))
-        listed = ", ".join(
-            f"{(t0 - start) / NS:.1f}–{(t1 - start) / NS:.1f} s" for _, _, t0, t1 in runs
-        )
+        spans = tuple((t0, t1) for _, _, t0, t1 in runs)
+        listed = wd.stretches_words(spans, start)
         out.append(
             Finding(
                 "bound_violation",
@@ -602,10 +511,9 @@ def _bound_findings(log: DriveLog, c: Computed, sp: Span, config: AuditConfig) -
                 runs[0][2],
                 runs[-1][3],
                 sp.approach,
-                f"On {int(flag.sum())} tick(s) in {len(runs)} stretch(es) from "
-                f"{_s(runs[0][2], start)} the position error {words} (by up to {_pos(excess)} m"
-                + (f", {_pos(over_al)} m past the alert limit {al:.1f} m" if over_al > 0 else "")
-                + "): the trust score was overconfident there (assumption iv failed).",
+                wd.bound_sentence(
+                    name, int(flag.sum()), len(runs), runs[0][2], start, excess, over_al, al
+                ),
                 {
                     "class": name,
                     "ticks": int(flag.sum()),
@@ -615,7 +523,7 @@ def _bound_findings(log: DriveLog, c: Computed, sp: Span, config: AuditConfig) -
                     "max_error_m": float(np.max(pe[flag])),
                     "alert_limit_m": al,
                 },
-                intervals=tuple((t0, t1) for _, _, t0, t1 in runs),
+                intervals=spans,
             )
         )
     return out
@@ -635,24 +543,15 @@ def _hazard_findings(
     dt_ns = round(config.dt_s * NS)
 
     def mode_words(i: int) -> str:
-        if source == "recomputed":
-            return (
-                "eco authority held (recomputed gate)"
-                if held[i]
-                else "in fallback (recomputed gate)"
-            )
         code = int(rec[i])
-        return {
-            AUTH_ECO: "in eco mode",
-            AUTH_FALLBACK: "in fallback",
-            AUTH_MANUAL: "in manual mode",
-        }.get(code, "in an unknown mode")
+        mode = {AUTH_ECO: "eco", AUTH_FALLBACK: "fallback", AUTH_MANUAL: "manual"}.get(code)
+        return wd.mode_words(source, bool(held[i]), mode)
 
     out: list[Finding] = []
     for ap in approaches:
         x = ap.recorded.bar_crossing_ns
         ph = ap.recorded.bar_crossing_phase
-        if x is None or ap.stop_bar is None or ph not in ("red", "yellow"):
+        if x is None or ap.stop_bar is None or ph is None or not crossed_on_stop_phase(ph):
             continue
         i = min(max(int(np.searchsorted(tl.t_ns, x, side="right")) - 1, 0), n - 1)
         eco = bool(held[i])
@@ -663,8 +562,7 @@ def _hazard_findings(
                 x,
                 x + dt_ns,
                 ap.index,
-                f"The recorded drive crossed the stop bar at {_s(x, start)} while the SPaT said "
-                f"{ph}, {mode_words(i)} (position from {ap.position_source}).",
+                wd.hazard_crossing_sentence(x, start, ph, mode_words(i), ap.position_source),
                 {
                     "hazard": f"crossed on {ph}",
                     "phase": ph,
@@ -691,10 +589,9 @@ def _hazard_findings(
                 t0,
                 t1,
                 int(seg[i0]),
-                f"From {_s(t0, start)} to {_s(t1, start)} the recorded drive closed to "
-                f"{gap:.1f} m behind the lead (g_min {config.g_min_m:g} m), {mode_words(i0)}"
-                + (" (eco authority held on part of it)" if eco and not held[i0] else "")
-                + ".",
+                wd.hazard_gap_sentence(
+                    t0, t1, start, gap, config.g_min_m, mode_words(i0), eco and not held[i0]
+                ),
                 {
                     "hazard": "closed below g_min",
                     "min_gap_m": gap,
@@ -743,8 +640,7 @@ def _quality_findings(log: DriveLog, c: Computed, config: AuditConfig) -> list[F
                     int(t_all[big[0]]),
                     int(t_all[big[-1] + 1]),
                     -1,
-                    f"{name}: {len(big)} gap(s) longer than its availability window "
-                    f"{tr.max_age_ns / NS:.2f} s, the longest {longest / NS:.1f} s.",
+                    wd.gap_quality_sentence(name, len(big), tr.max_age_ns / NS, longest / NS),
                     {"channel": name, "issue": "gap", "count": len(big), "longest_s": longest / NS},
                 )
             )
@@ -759,8 +655,7 @@ def _quality_findings(log: DriveLog, c: Computed, config: AuditConfig) -> list[F
                     runs[0][2],
                     runs[-1][3],
                     -1,
-                    f"{name}: {total} sample(s) flagged invalid (no fix), in {len(runs)} stretch(es) "
-                    f"from {_s(runs[0][2], start)}.",
+                    wd.invalid_quality_sentence(name, total, len(runs), runs[0][2], start),
                     {"channel": name, "issue": "invalid", "count": total},
                 )
             )
@@ -776,8 +671,7 @@ def _quality_findings(log: DriveLog, c: Computed, config: AuditConfig) -> list[F
                     t_last,
                     int(c.timeline.t_ns[-1]),
                     -1,
-                    f"spat: the SPaT stream stopped at {_s(t_last, start)}, {stale_s:.1f} s before "
-                    "the log ended.",
+                    wd.spat_stopped_sentence(t_last, start, stale_s, config.stale_after_s),
                     {"channel": "spat", "issue": "stopped", "count": 1, "silent_s": stale_s},
                 )
             )
@@ -795,12 +689,47 @@ def _configuration_findings(log: DriveLog, config: AuditConfig) -> list[Finding]
             log.start_ns,
             log.end_ns,
             -1,
-            f"The blackout penalty κ = {config.kappa:g} is below ln(1/τ_safe) = {need:.2f}: a total "
-            "loss of external sensing alone never revokes eco authority, and after a long drift the "
-            "penalty can even raise trust.",
+            wd.configuration_sentence(config.kappa, need),
             {"kappa": config.kappa, "ln_1_over_tau_safe": need},
         )
     ]
+
+
+def _log_end_ns(log: DriveLog, c: Computed) -> int:
+    """Where findings end at the latest: the log's end (never before its last tick)."""
+    return max(log.end_ns, int(c.timeline.t_ns[-1])) if len(c.timeline) else log.end_ns
+
+
+def _clipped(f: Finding, start_ns: int, end_ns: int) -> Finding:
+    """The finding with its interval and stretches clipped to the log: a stretch that ends
+    one tick period after the last tick ends at the log's end instead."""
+
+    def clip(a: int, b: int) -> tuple[int, int]:
+        a2 = min(max(a, start_ns), end_ns)
+        return a2, min(max(b, a2), end_ns)
+
+    t0, t1 = clip(f.t_start_ns, f.t_end_ns)
+    spans = tuple(clip(a, b) for a, b in f.intervals)
+    if (t0, t1) == (f.t_start_ns, f.t_end_ns) and spans == f.intervals:
+        return f
+    return replace(f, t_start_ns=t0, t_end_ns=t1, intervals=spans)
+
+
+def integrity_flags(c: Computed, config: AuditConfig) -> dict[IntegrityClass, BoolA]:
+    """Every tick of the log in its integrity class (:func:`bound_classes`), derived once:
+    the bound findings and :func:`integrity_ticks` (the integrity diagram's counts) both
+    read these."""
+    tl = c.timeline
+    al = float(config.sigma_r_m * np.log(1.0 / config.tau_safe))
+    return bound_classes(tl.f("error_m"), tl.f("bound_m"), al)
+
+
+def integrity_ticks(c: Computed, config: AuditConfig) -> dict[str, int]:
+    """Ticks per integrity class over the whole log, and the ticks with truth ("evaluated")."""
+    flags = integrity_flags(c, config)
+    out: dict[str, int] = {k: int(np.sum(flags[k])) for k in INTEGRITY_CLASSES}
+    out["evaluated"] = int(np.sum(np.isfinite(c.timeline.f("error_m"))))
+    return out
 
 
 def build_findings(
@@ -810,12 +739,14 @@ def build_findings(
     for ap in approaches:
         out += _revocation_findings(log, c, ap, config)
         out += _spurious_findings(log, c, ap, config)
+    flags = integrity_flags(c, config)
     for sp in _spans(c, approaches):
         out += _admissibility_findings(log, c, sp, config)
-        out += _bound_findings(log, c, sp, config)
+        out += _bound_findings(log, c, sp, config, flags)
     out += _hazard_findings(log, c, approaches, config)
     out += _quality_findings(log, c, config)
     out += _configuration_findings(log, config)
+    out = [_clipped(f, log.start_ns, _log_end_ns(log, c)) for f in out]
     out.sort(key=lambda f: (f.t_start_ns, -SEVERITY_RANK[f.severity], f.kind))
     return tuple(out)
 

@@ -9,11 +9,21 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from erl_audit import events as ev
 from erl_audit import monitor as m
 from erl_audit.config import AuditConfig
 from erl_audit.energy import battery_energy_j, fallback_stop, traction_energy_j
 from erl_audit.model import DriveLog, StopBar
-from erl_audit.result import AUTH_FALLBACK, AUTH_MANUAL, AUTH_UNKNOWN, ApproachResult, DriveMetrics
+from erl_audit.result import (
+    AUTH_FALLBACK,
+    AUTH_MANUAL,
+    AUTH_UNKNOWN,
+    ApproachResult,
+    DriveMetrics,
+    Outcome,
+    PositionSource,
+)
+from erl_audit.signals import SignalView
 from erl_audit.timeline import Computed
 
 F64 = npt.NDArray[np.float64]
@@ -27,7 +37,7 @@ class Motion:
 
     t_pos_ns: I64
     s_m: F64
-    source: str
+    source: PositionSource
     t_ns: I64
     u_mps: F64
     a_mps2: F64
@@ -42,6 +52,8 @@ def motion(log: DriveLog, c: Computed, t0: int, t1: int) -> Motion:
     """Positions from the first source that covers [t0, t1]: truth, then the best external
     sensor (LiDAR, GNSS), else the belief — never a stream held past its end."""
     t_pos: I64
+    src: PositionSource
+    name: PositionSource
     for name in ("truth", "lidar", "gnss"):
         tab = log.get(name)
         if tab is None or "s_m" not in tab:
@@ -81,30 +93,6 @@ def _window(t: I64, t0: int, t1: int) -> npt.NDArray[np.bool_]:
     return (t >= t0) & (t <= t1)
 
 
-def _phase_at(log: DriveLog, group: int | None, t_q: int, config: AuditConfig) -> str:
-    """The signal phase at t_q per the latest SPaT message; "unknown" when that message is
-    stale (older than stale_after_s): a stream that stopped says nothing about later."""
-    spat = log.get("spat")
-    if spat is None:
-        return "unknown"
-    rows = spat if group is None else spat.take(spat["signal_group"] == group)
-    i = int(np.searchsorted(rows.t_ns, t_q, side="right")) - 1
-    if i < 0 or t_q - int(rows.t_ns[i]) > round(config.stale_after_s * NS):
-        return "unknown"
-    return str(rows["phase"][i])
-
-
-def _crossing_ns(t: I64, s: F64, bar: StopBar) -> int | None:
-    """When the positions first reach the bar from before it (None: they never do, or were
-    at or past it from the first sample: no crossing inside the window)."""
-    hit = np.nonzero(s >= bar.s_m)[0]
-    if not len(hit) or int(hit[0]) == 0:
-        return None
-    j = int(hit[0])
-    frac = (bar.s_m - s[j - 1]) / (s[j] - s[j - 1]) if s[j] != s[j - 1] else 0.0
-    return int(t[j - 1] + round(frac * (int(t[j]) - int(t[j - 1]))))
-
-
 def _min_gap(log: DriveLog, t0: int, t1: int, shift: tuple[I64, F64] | None = None) -> float | None:
     """Minimum lead gap in [t0, t1]; with ``shift`` (times, extra distance the ego is
     behind its recorded position), the counterfactual gap."""
@@ -124,7 +112,7 @@ def drive_metrics(
     log: DriveLog,
     mo: Motion,
     bar: StopBar | None,
-    group: int | None,
+    view: SignalView,
     t0: int,
     t1: int,
     config: AuditConfig,
@@ -135,27 +123,22 @@ def drive_metrics(
     ts = m.rel_s(t, t0)
     e_tr = traction_energy_j(ts, u, a, config)
     e_bat = battery_energy_j(ts, u, a, config)
-    rest_i = np.nonzero(u <= config.rest_speed_mps)[0]
-    # where it came to rest: the first halt after it first moved, else where it was at the end
-    moving = np.nonzero(u > config.rest_speed_mps)[0]
-    halted = rest_i[rest_i > moving[0]] if len(moving) else rest_i
-    stopped = bool(len(halted))
-    rest_ns = int(t[halted[0]]) if stopped else (int(t[-1]) if len(t) else t1)
-    rest_s = float(_interp(np.array([rest_ns]), mo.t_pos_ns, mo.s_m)[0]) if len(mo.s_m) else None
-    if rest_s is not None and not np.isfinite(rest_s):
-        rest_s = None
-    clearance = None if bar is None or rest_s is None else bar.s_m - rest_s
+    at_rest = ev.rest(t, u, config.rest_speed_mps, t1)
+    rest_ns = at_rest.t_ns
+    rest_s = float(ev.position_at(np.array([rest_ns]), mo.t_pos_ns, mo.s_m)[0])
+    rest_s_m = rest_s if np.isfinite(rest_s) else None
+    clearance = None if bar is None or rest_s_m is None else bar.s_m - rest_s_m
     x: int | None = None
     if bar is not None and np.isfinite(mo.s_m).all():
         pw = _window(mo.t_pos_ns, t0, t1)
-        x = _crossing_ns(mo.t_pos_ns[pw], mo.s_m[pw], bar) if pw.any() else None
-    x_phase = None if x is None else _phase_at(log, group, x, config)
+        x = ev.crossing_ns(mo.t_pos_ns[pw], mo.s_m[pw], bar) if pw.any() else None
+    x_phase = ev.crossing_phase(view, x)
     red_x = x if x_phase == "red" else None
     return DriveMetrics(
         clearance_m=clearance,
-        rest_s_m=rest_s,
+        rest_s_m=rest_s_m,
         rest_ns=rest_ns,
-        stopped=stopped,
+        stopped=at_rest.stopped,
         energy_traction_kj=e_tr / 1e3,
         energy_battery_kj=e_bat / 1e3,
         ran_red=red_x is not None,
@@ -163,6 +146,7 @@ def drive_metrics(
         red_crossing_ns=red_x,
         bar_crossing_ns=x,
         bar_crossing_phase=x_phase,
+        stops=ev.stops(t, u, config.rest_speed_mps, mo.t_pos_ns, mo.s_m),
     )
 
 
@@ -170,7 +154,7 @@ def counterfactual_metrics(
     log: DriveLog,
     mo: Motion,
     bar: StopBar | None,
-    group: int | None,
+    view: SignalView,
     t0: int,
     t1: int,
     t_trig: int,
@@ -198,8 +182,8 @@ def counterfactual_metrics(
         x = int(t_b + round(float(np.interp(bar.s_m, stop.s_m, stop.t_s)) * NS))
     elif bar is not None and s_b >= bar.s_m:
         pw = _window(mo.t_pos_ns, t0, t_b)
-        x = _crossing_ns(mo.t_pos_ns[pw], mo.s_m[pw], bar) if pw.any() else None
-    x_phase = None if x is None else _phase_at(log, group, x, config)
+        x = ev.crossing_ns(mo.t_pos_ns[pw], mo.s_m[pw], bar) if pw.any() else None
+    x_phase = ev.crossing_phase(view, x)
     red_x = x if x_phase == "red" else None
     # counterfactual lead gap: the ego is behind its recorded position after t_b
     t_grid = np.concatenate([[t_b], t_b + np.round(stop.t_s * NS).astype(np.int64)[1:]])
@@ -265,11 +249,11 @@ def approach_results(log: DriveLog, c: Computed, config: AuditConfig) -> tuple[A
     tl = c.timeline
     ticks = tl.t_ns
     out: list[ApproachResult] = []
-    n_app = len(c.bounds)
+    n_app = len(c.approaches)
     dt = config.dt_s
-    for k, (a, b) in enumerate(c.bounds):
-        bar = c.bars[k]
-        group = c.groups[k]
+    for k, app in enumerate(c.approaches):
+        a, b = app.bounds
+        bar = app.bar
         # an approach that starts at the first tick covers the log from its start
         t_start = log.start_ns if a == 0 else int(ticks[a])
         t_end = log.end_ns if k == n_app - 1 else int(ticks[b])
@@ -290,12 +274,13 @@ def approach_results(log: DriveLog, c: Computed, config: AuditConfig) -> tuple[A
         recorded_rev = _recorded_revocation(
             rec, t_app, None if revocation_ns is None else revocation_ns - tol
         )
-        recorded = drive_metrics(log, mo, bar, group, t_start, t_end, config)
+        recorded = drive_metrics(log, mo, bar, app.signal, t_start, t_end, config)
         cf = (
-            counterfactual_metrics(log, mo, bar, group, t_start, t_end, revocation_ns, config)
+            counterfactual_metrics(log, mo, bar, app.signal, t_start, t_end, revocation_ns, config)
             if revocation_ns is not None
             else None
         )
+        outcome: Outcome
         if revocation_ns is None:
             outcome = "none"
         elif not has_control:
@@ -338,6 +323,7 @@ def approach_results(log: DriveLog, c: Computed, config: AuditConfig) -> tuple[A
                 blackout_s=float(np.sum(blackout) * dt),
                 time_to_alert_s=tta,
                 position_source=mo.source,
+                signal=app.signal.choice,
             )
         )
     return tuple(out)

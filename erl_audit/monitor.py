@@ -15,6 +15,8 @@ from scipy.signal import lfilter
 from erl_audit.config import AuditConfig
 from erl_audit.errors import InputError
 from erl_audit.model import EXTERNAL_SENSORS, NO_TIME, DriveLog, Plan, StopBar, Table
+from erl_audit.result import MaxAgeRule
+from erl_audit.signals import SignalView
 
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
@@ -322,6 +324,15 @@ def auto_max_age_ns(t_samples: I64) -> int:
     return max(NS // 2, round(1.5 * med))
 
 
+def effective_max_age(configured_s: float, t_samples: I64) -> tuple[int, MaxAgeRule]:
+    """The availability window a stream is judged with (DESIGN §3.2): the configured value,
+    or for "auto" (0) the rate-based default of :func:`auto_max_age_ns` resolved on the
+    stream's own timestamps — the one place the monitor and every report get it from."""
+    if configured_s > 0:
+        return round(configured_s * NS), "configured"
+    return auto_max_age_ns(t_samples), "auto"
+
+
 @dataclass(frozen=True)
 class SensorTrack:
     """One external sensor's innovations at its own samples and at the ticks."""
@@ -331,6 +342,7 @@ class SensorTrack:
     t_samples: I64
     delta_ticks: F64  # NaN where unavailable
     max_age_ns: int
+    max_age_rule: MaxAgeRule = "auto"
 
 
 def innovations(
@@ -342,12 +354,12 @@ def innovations(
     p = position_of(table)[ok]
     b = belief.at(t)
     delta = np.abs(b - p) if p.ndim == 1 else np.hypot(*(b - p).T)
-    max_age = round(max_age_s * NS) if max_age_s > 0 else auto_max_age_ns(t_all)
+    max_age, rule = effective_max_age(max_age_s, t_all)
     idx = latest_index(t, ticks)
     safe = np.clip(idx, 0, None)
     avail = (idx >= 0) & (ticks - t[safe] < max_age) if len(t) else np.zeros(len(ticks), bool)
     d_ticks = np.where(avail, delta[safe] if len(t) else 0.0, np.nan)
-    return SensorTrack(name, delta, t, d_ticks, max_age)
+    return SensorTrack(name, delta, t, d_ticks, max_age, rule)
 
 
 def positional_residual(deltas: F64, config: AuditConfig) -> F64:
@@ -385,24 +397,6 @@ class SpatState:
     green_at_eta: BoolA
     premise_start_ns: int | None
     premise_end_ns: int | None
-
-
-def _group_rows(spat: Table, group: int | None) -> Table:
-    if group is None:
-        return spat
-    return spat.take(spat["signal_group"] == group)
-
-
-def choose_group(spat: Table | None, bar: StopBar | None, config: AuditConfig) -> int | None:
-    if bar is not None and bar.signal_group is not None:
-        return bar.signal_group
-    if config.signal_group >= 0:
-        return config.signal_group
-    if spat is not None:
-        groups = np.unique(spat["signal_group"])
-        if len(groups) == 1:
-            return int(groups[0])
-    return None
 
 
 def _known(a: I64) -> BoolA:
@@ -469,8 +463,7 @@ def green_windows(rows: Table) -> tuple[F64, F64, I64]:
 
 
 def spat_state(
-    spat: Table | None,
-    group: int | None,
+    view: SignalView,
     ticks: I64,
     s_hat: F64 | None,
     u: F64,
@@ -482,57 +475,56 @@ def spat_state(
 ) -> SpatState:
     n = len(ticks)
     none_phase = np.full(n, "unknown", dtype="<U7")
-    if spat is None:
+    if not len(view.stream_t_ns):
         return SpatState(none_phase, np.zeros(n), np.zeros(n), np.zeros(n, bool), None, None)
-    if group is None:
+    if view.group is None:
         # several signal groups and none named for this approach: the stream's timing cannot
         # be attributed, so only its staleness counts and the stop bar is never "green"
         return SpatState(
             none_phase,
             np.zeros(n),
-            staleness(spat.t_ns, ticks, config),
+            staleness(view.stream_t_ns, ticks, config),
             np.zeros(n, bool),
             None,
             None,
         )
-    rows = _group_rows(spat, group)
-    if not len(rows):
+    rows = view.rows
+    if rows is None or not len(rows):
         return SpatState(none_phase, np.zeros(n), np.zeros(n), np.zeros(n, bool), None, None)
     t = rows.t_ns
     idx = latest_index(t, ticks)
     have = idx >= 0
     safe = np.clip(idx, 0, None)
     stale = staleness(t, ticks, config)
-    fresh = have & (ticks - t[safe] <= round(config.stale_after_s * NS))
-    phase = np.where(have, rows["phase"][safe], "unknown").astype("<U7")
+    fresh = view.fresh_at(ticks)
+    phase = view.phase_at(ticks)
     timing = np.zeros(n)
     p_start: int | None = None
     p_end: int | None = None
-    if group is not None:
-        g_s, g_e, cycle = green_windows(rows)
-        # the premise: a recorded plan, else the window first announced inside the approach
-        first = np.nonzero((t >= approach_start_ns) & (cycle >= 0))[0]
-        if len(first):
-            j0 = int(first[0])
-            c0 = int(cycle[j0])
-            if plan is not None and plan.green_start_ns is not None:
-                g0s = float(plan.green_start_ns)
-                g0e = float(plan.green_end_ns) if plan.green_end_ns is not None else np.inf
-            else:
-                g0s, g0e = float(g_s[j0]), float(g_e[j0])
-            p_start = round(g0s)
-            p_end = None if not np.isfinite(g0e) else round(g0e)
-            with np.errstate(invalid="ignore"):
-                late = np.where(np.isfinite(g_s), g_s - g0s, 0.0)
-                early = np.where(np.isfinite(g_e) & np.isfinite(g0e), g0e - g_e, 0.0)
-            m = np.clip(np.maximum(np.maximum(late, early), 0.0) / (config.t_s_s * NS), 0.0, 1.0)
-            m = np.where(cycle == c0, m, 0.0)
-            # after the premise cycle, the mismatch stays where it was when that green ended
-            in_c0 = np.nonzero(cycle == c0)[0]
-            if len(in_c0):
-                m = np.where(cycle > c0, m[in_c0[-1]], m)
-            m = np.where(np.arange(len(m)) >= j0, m, 0.0)
-            timing = np.where(have, m[safe], 0.0)
+    g_s, g_e, cycle = green_windows(rows)
+    # the premise: a recorded plan, else the window first announced inside the approach
+    first = np.nonzero((t >= approach_start_ns) & (cycle >= 0))[0]
+    if len(first):
+        j0 = int(first[0])
+        c0 = int(cycle[j0])
+        if plan is not None and plan.green_start_ns is not None:
+            g0s = float(plan.green_start_ns)
+            g0e = float(plan.green_end_ns) if plan.green_end_ns is not None else np.inf
+        else:
+            g0s, g0e = float(g_s[j0]), float(g_e[j0])
+        p_start = round(g0s)
+        p_end = None if not np.isfinite(g0e) else round(g0e)
+        with np.errstate(invalid="ignore"):
+            late = np.where(np.isfinite(g_s), g_s - g0s, 0.0)
+            early = np.where(np.isfinite(g_e) & np.isfinite(g0e), g0e - g_e, 0.0)
+        m = np.clip(np.maximum(np.maximum(late, early), 0.0) / (config.t_s_s * NS), 0.0, 1.0)
+        m = np.where(cycle == c0, m, 0.0)
+        # after the premise cycle, the mismatch stays where it was when that green ended
+        in_c0 = np.nonzero(cycle == c0)[0]
+        if len(in_c0):
+            m = np.where(cycle > c0, m[in_c0[-1]], m)
+        m = np.where(np.arange(len(m)) >= j0, m, 0.0)
+        timing = np.where(have, m[safe], 0.0)
     # prediction of the phase at the ETA
     green_at_eta = np.zeros(n, dtype=bool)
     if s_hat is not None and bar is not None:
@@ -603,6 +595,9 @@ class LeadState:
     gap_m: F64
     speed_mps: F64
     accel_mps2: F64
+    #: the effective availability window (None: no lead channel)
+    max_age_ns: int | None = None
+    max_age_rule: MaxAgeRule = "auto"
 
 
 def lead_state(lead: Table | None, ticks: I64, config: AuditConfig) -> LeadState:
@@ -613,7 +608,7 @@ def lead_state(lead: Table | None, ticks: I64, config: AuditConfig) -> LeadState
     t = lead.t_ns
     idx = latest_index(t, ticks)
     safe = np.clip(idx, 0, None)
-    max_age = round(config.max_age_lead_s * NS) if config.max_age_lead_s > 0 else auto_max_age_ns(t)
+    max_age, rule = effective_max_age(config.max_age_lead_s, t)
     avail = (idx >= 0) & (ticks - t[safe] < max_age)
     acc = lead.get("lead_accel_mps2")
     if acc is None or not np.isfinite(np.asarray(acc, dtype=np.float64)).any():
@@ -627,6 +622,8 @@ def lead_state(lead: Table | None, ticks: I64, config: AuditConfig) -> LeadState
         np.where(avail, lead.f("gap_m")[safe], nan),
         np.where(avail, lead.f("lead_speed_mps")[safe], nan),
         np.where(avail, acc_v[safe], nan),
+        max_age,
+        rule,
     )
 
 

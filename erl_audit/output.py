@@ -19,7 +19,9 @@ import pyarrow.parquet as pq
 
 from erl_audit.result import ApproachResult, AuditResult, DriveMetrics, Finding
 
-SCHEMA_VERSION = "1"
+#: 2: the rest per DESIGN §6 (the last stop not left again), approach ``number``/``signal``,
+#: ``sensors`` (effective max_age), ``integrity_ticks``, ``recorded.stops``, attribution figures
+SCHEMA_VERSION = "2"
 NS = 1_000_000_000
 
 
@@ -53,6 +55,8 @@ def _drive(d: DriveMetrics | None) -> dict[str, Any] | None:
 def approach_dict(ap: ApproachResult, start_ns: int) -> dict[str, Any]:
     return {
         "index": ap.index,
+        "number": ap.number,
+        "signal": asdict(ap.signal),
         "stop_bar": None if ap.stop_bar is None else asdict(ap.stop_bar),
         "t_start_ns": ap.t_start_ns,
         "t_end_ns": ap.t_end_ns,
@@ -104,6 +108,16 @@ def result_dict(result: AuditResult) -> dict[str, Any]:
             "data_quality": [asdict(q) for q in log.quality],
             "semantic_available": result.semantic_available,
             "notes": list(result.notes),
+            "sensors": {
+                name: {
+                    "max_age_ns": sa.max_age_ns,
+                    "max_age_s": sa.max_age_ns / NS,
+                    "max_age_rule": sa.rule,
+                    "available_fraction": sa.available_fraction,
+                }
+                for name, sa in result.sensors.items()
+            },
+            "integrity_ticks": dict(result.integrity_ticks),
             "counts": {
                 k: sum(1 for f in result.findings if f.kind == k)
                 for k in sorted({f.kind for f in result.findings})

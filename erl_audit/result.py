@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -23,7 +23,7 @@ Severity = Literal["info", "minor", "major", "critical"]
 SEVERITIES: tuple[Severity, ...] = ("info", "minor", "major", "critical")
 SEVERITY_RANK: dict[str, int] = {s: i for i, s in enumerate(SEVERITIES)}
 
-FINDING_KINDS: tuple[str, ...] = (
+FindingKind = Literal[
     "revocation_required",
     "confirmed_revocation",
     "missed_revocation",
@@ -35,7 +35,34 @@ FINDING_KINDS: tuple[str, ...] = (
     "recorded_hazard",
     "data_quality",
     "configuration",
-)
+]
+FINDING_KINDS: tuple[FindingKind, ...] = get_args(FindingKind)
+
+#: what the recorded control did about a recomputed revocation (DESIGN §5)
+Outcome = Literal["confirmed", "missed", "late", "required", "none"]
+#: the residual components of r̄ (DESIGN §3.5), in the order of the timeline's shares
+Component = Literal["positional", "semantic", "interaction"]
+COMPONENTS: tuple[Component, ...] = get_args(Component)
+#: the source inside a component that an attribution names
+AttributionSource = Literal[
+    "gnss",
+    "lidar",
+    "blackout",
+    "timing_mismatch",
+    "staleness",
+    "phase_contradiction",
+    "lead",
+    "priority",
+]
+#: where the positions for clearance and crossings come from (DESIGN §6)
+PositionSource = Literal["truth", "lidar", "gnss", "belief"]
+#: how the audited signal group of an approach was chosen (one rule, :mod:`erl_audit.signals`)
+GroupRule = Literal["stop_bar", "configured", "only_group", "unresolved", "no_spat"]
+#: how a sensor's availability window max_age was set: configured, or the rate-based default
+MaxAgeRule = Literal["configured", "auto"]
+#: the integrity classes of a bound violation (DESIGN §5), as on a Stanford diagram
+IntegrityClass = Literal["misleading", "hazardously_misleading", "misleading_while_unavailable"]
+INTEGRITY_CLASSES: tuple[IntegrityClass, ...] = get_args(IntegrityClass)
 
 Verdict = Literal["PASS", "REVIEW", "FAIL"]
 
@@ -87,15 +114,22 @@ TIMELINE_COLUMNS: dict[str, str] = {
 class Attribution:
     """Which residual component drove τ down at a finding's onset, and which source in it."""
 
-    component: str  # positional | semantic | interaction
-    source: str  # gnss | lidar | blackout | timing_mismatch | staleness | phase_contradiction | lead | priority
+    component: Component
+    source: AttributionSource
     shares: Mapping[str, float]  # component -> fraction of r̄ at the onset
     values: Mapping[str, float]  # the numbers behind it (innovations, indicators)
+    #: component -> fraction of r̄ at the start of the look-back window (the rule: the
+    #: component whose part of r̄ rose most over ``window_s`` before the onset)
+    shares_before: Mapping[str, float] = field(default_factory=dict)
+    #: component -> its part of r̄ in metres at the window start and at the onset
+    parts_before_m: Mapping[str, float] = field(default_factory=dict)
+    parts_m: Mapping[str, float] = field(default_factory=dict)
+    window_s: float = 0.0
 
 
 @dataclass(frozen=True)
 class Finding:
-    kind: str
+    kind: FindingKind
     severity: Severity
     t_start_ns: int
     t_end_ns: int  # half-open [t_start, t_end)
@@ -113,11 +147,23 @@ class Finding:
 
 
 @dataclass(frozen=True)
+class Stop:
+    """A halt: [t_start_ns, t_end_ns] with speed ≤ rest_speed, at along-track s_m (None:
+    no along-track position)."""
+
+    t_start_ns: int
+    t_end_ns: int
+    s_m: float | None
+
+
+@dataclass(frozen=True)
 class DriveMetrics:
     """The Table I columns and more, for the recorded drive or its ERL-gated counterfactual."""
 
     clearance_m: float | None  # stop bar − rest position (positive: halted before it)
-    rest_s_m: float | None  # where the vehicle came to rest, or was at the end
+    #: the rest (DESIGN §6): the last stop of the approach from which it did not move again
+    #: before the approach ended, else where it was at the approach end (stopped False)
+    rest_s_m: float | None
     rest_ns: int | None
     stopped: bool
     energy_traction_kj: float
@@ -130,6 +176,37 @@ class DriveMetrics:
     bar_crossing_ns: int | None = None
     #: the signal phase then per the latest SPaT, "unknown" when that message was stale
     bar_crossing_phase: str | None = None
+    #: every halt inside the approach (speed ≤ rest_speed), in time order
+    stops: tuple[Stop, ...] = ()
+
+
+STOP_PHASES: tuple[str, ...] = ("red", "yellow")
+
+
+def crossed_on_stop_phase(phase: str | None) -> bool:
+    """Whether a bar crossing whose fresh-SPaT phase was ``phase`` is a recorded hazard
+    (red or yellow, DESIGN §5); ``ran_red`` is the red part of it."""
+    return phase in STOP_PHASES
+
+
+@dataclass(frozen=True)
+class SignalChoice:
+    """Which signal group an approach audits, and by which step of the one rule."""
+
+    group: int | None
+    chosen_by: GroupRule
+
+
+@dataclass(frozen=True)
+class SensorAvailability:
+    """One sensor's availability window as the monitor used it (DESIGN §3.2): the effective
+    max_age (configured, or the rate-based default resolved for this log) and the fraction of
+    ticks on which the sensor was available."""
+
+    name: str
+    max_age_ns: int
+    rule: MaxAgeRule
+    available_fraction: float
 
 
 @dataclass(frozen=True)
@@ -146,7 +223,7 @@ class ApproachResult:
     revocation_ns: int | None
     recorded_revocation_ns: int | None
     #: confirmed | missed | late | required (no control channel) | none
-    outcome: str
+    outcome: Outcome
     recorded: DriveMetrics
     counterfactual: DriveMetrics | None
     min_tau: float
@@ -154,7 +231,13 @@ class ApproachResult:
     availability: Mapping[str, float]
     blackout_s: float
     time_to_alert_s: float | None
-    position_source: str  # truth | lidar | gnss | belief
+    position_source: PositionSource
+    signal: SignalChoice = SignalChoice(None, "no_spat")
+
+    @property
+    def number(self) -> int:
+        """The approach's number in every human-facing output (``index`` + 1)."""
+        return self.index + 1
 
 
 @dataclass
@@ -169,6 +252,11 @@ class AuditResult:
     #: which external sensors / indicators the log allowed to be computed
     semantic_available: bool = True
     notes: tuple[str, ...] = ()
+    #: per sensor (gnss, lidar, lead): the availability window the monitor used
+    sensors: Mapping[str, SensorAvailability] = field(default_factory=dict)
+    #: ticks per integrity class over the whole log (the findings and the integrity diagram
+    #: count these; all 0 without truth)
+    integrity_ticks: Mapping[str, int] = field(default_factory=dict)
 
     @property
     def start_ns(self) -> int:

@@ -25,24 +25,44 @@ from erl_audit.result import (
     CONSTRAINT_LEAD,
     CONSTRAINT_NONE,
     CONSTRAINT_STOP_BAR,
+    SensorAvailability,
 )
+from erl_audit.signals import SignalView, signal_view
 
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class Approach:
+    """One approach as the timeline found it (DESIGN §3): its ticks, its stop bar, the
+    signal view it audits and the premise of its semantic indicator."""
+
+    index: int
+    #: [tick_start, tick_stop) ticks of the timeline
+    tick_start: int
+    tick_stop: int
+    bar: StopBar | None
+    signal: SignalView
+    #: the premise green window (absolute ns; None: none announced, or open)
+    premise_start_ns: int | None
+    premise_end_ns: int | None
+
+    @property
+    def bounds(self) -> tuple[int, int]:
+        return self.tick_start, self.tick_stop
 
 
 @dataclass
 class Computed:
     timeline: Table
     belief: m.Belief
-    #: [first, stop) ticks of each approach
-    bounds: list[tuple[int, int]]
+    approaches: tuple[Approach, ...]
     #: ticks before the first approach, which belong to none (all of them when there is none)
     pre: int
-    bars: list[StopBar | None]
-    groups: list[int | None]
-    premises: list[tuple[int | None, int | None]]
     sensors: dict[str, m.SensorTrack]
+    #: every sensor's availability window as used (gnss, lidar, lead), in channel order
+    availability: dict[str, SensorAvailability]
     semantic_available: bool
     alignment: dict[str, float | int] = field(default_factory=dict)
 
@@ -122,8 +142,7 @@ def compute(log: DriveLog, config: AuditConfig) -> Computed:
     green_at_eta = np.zeros(n, dtype=bool)
     phase = np.full(n, "unknown", dtype="<U7")
     bars: list[StopBar | None] = [bars_all[b] if b >= 0 else None for b in bar_of]
-    groups: list[int | None] = []
-    premises: list[tuple[int | None, int | None]] = []
+    approaches: list[Approach] = []
     end_ns = int(ticks[-1]) + 1
     spans: list[tuple[int, int, StopBar | None, int]] = [
         (a, b, bars[k], log.start_ns if a == 0 else int(ticks[a]))
@@ -133,10 +152,10 @@ def compute(log: DriveLog, config: AuditConfig) -> Computed:
         bar_ahead = bars[0] if bars else bars_all[0]
         spans.insert(0, (0, pre, bar_ahead, int(ticks[pre]) if pre < n else end_ns))
     for a, b, bar, from_ns in spans:
-        group = m.choose_group(spat, bar, config)
+        view = signal_view(spat, bar, config)
+        group = view.group
         st = m.spat_state(
-            spat,
-            group,
+            view,
             ticks[a:b],
             None if s_hat is None else s_hat[a:b],
             u[a:b],
@@ -158,8 +177,9 @@ def compute(log: DriveLog, config: AuditConfig) -> Computed:
         green_at_eta[a:b] = st.green_at_eta
         phase[a:b] = st.phase
         if a >= pre:
-            groups.append(group)
-            premises.append((st.premise_start_ns, st.premise_end_ns))
+            approaches.append(
+                Approach(len(approaches), a, b, bar, view, st.premise_start_ns, st.premise_end_ns)
+            )
     s_sem = np.maximum(np.maximum(timing, stale), contra)
 
     # --- interaction indicator
@@ -271,15 +291,23 @@ def compute(log: DriveLog, config: AuditConfig) -> Computed:
         s_true_m=s_true,
         error_m=err,
     )
+    availability = {
+        name: SensorAvailability(
+            name, tr.max_age_ns, tr.max_age_rule, float(np.mean(np.isfinite(tr.delta_ticks)))
+        )
+        for name, tr in sensors.items()
+    }
+    if ls.max_age_ns is not None:
+        availability["lead"] = SensorAvailability(
+            "lead", ls.max_age_ns, ls.max_age_rule, float(np.mean(ls.available))
+        )
     return Computed(
         timeline=Table(cols),
         belief=belief,
-        bounds=bounds,
+        approaches=tuple(approaches),
         pre=pre,
-        bars=bars,
-        groups=groups,
-        premises=premises,
         sensors=sensors,
+        availability=availability,
         semantic_available=spat is not None,
         alignment=alignment,
     )

@@ -151,7 +151,7 @@ def test_audit_json_is_deterministic_and_versioned(tmp_path: Path) -> None:
     a["manifest"].pop("generated_at")
     b["manifest"].pop("generated_at")
     assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
-    assert a["schema_version"] == "1"
+    assert a["schema_version"] == "2"
     assert a["manifest"]["config"]["tau_safe"] == 0.45
     # bytes equal apart from the one generated-at line
     t1 = audit_json(audit(log, CFG)).splitlines()
@@ -165,7 +165,7 @@ def test_audit_json_is_deterministic_and_versioned(tmp_path: Path) -> None:
     res = audit(log, CFG)
     assert tab.num_rows == len(res.timeline)
     assert np.array_equal(tab.column("tau").to_numpy(), res.timeline.f("tau"))
-    assert tab.schema.metadata[b"erl_audit.schema_version"] == b"1"
+    assert tab.schema.metadata[b"erl_audit.schema_version"] == b"2"
 
 
 def test_drift_revocation_is_attributed_to_position() -> None:

@@ -182,8 +182,11 @@ def test_late_1hz_spat_on_schedule_gives_zero_at_both_green_onsets() -> None:
     )
     c = compute(log, CFG)
     tl = c.timeline
-    assert [s_of(int(tl.t_ns[a])) for a, _ in c.bounds] == pytest.approx([0.0, 25.0])
-    assert c.premises == [(T0 + 15 * NS, None), (T0 + 45 * NS, None)]
+    assert [s_of(int(tl.t_ns[ap.tick_start])) for ap in c.approaches] == pytest.approx([0.0, 25.0])
+    assert [(ap.premise_start_ns, ap.premise_end_ns) for ap in c.approaches] == [
+        (T0 + 15 * NS, None),
+        (T0 + 45 * NS, None),
+    ]
     for onset in (15.4, 45.4):
         assert phase_at(tl, onset + 0.1) == "green"
         assert at(tl, "s_timing", onset) == 0.0
@@ -250,7 +253,8 @@ def test_braking_lead_with_negative_margin_gives_both_kinds() -> None:
     pnr = of(res.findings, "point_of_no_return")
     assert len(inad) == 1 and len(pnr) == 1
     for f in (inad[0], pnr[0]):
-        assert (s_of(f.t_start_ns), s_of(f.t_end_ns)) == pytest.approx((0.0, 5.1))
+        # 51 ticks 0.0 … 5.0 s; the interval is clipped to the 5.0 s log (issue 11)
+        assert (s_of(f.t_start_ns), s_of(f.t_end_ns)) == pytest.approx((0.0, 5.0))
         assert f.evidence["ticks"] == 51
         assert f.evidence["min_margin_m"] == pytest.approx(-95.0)
         assert f.severity == "major"

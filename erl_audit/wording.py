@@ -1,0 +1,557 @@
+"""The one wording engine (DESIGN §1, §5): every sentence a person reads, and the one
+number formatter.
+
+The formatter's rule: a shown number never contradicts the comparison it supports. A value
+shown next to a threshold gets as many decimals as it takes for the two shown numbers,
+parsed back, to compare as the exact values do (τ = 0.4497 beside τ_safe 0.45 is
+"0.4497", never "0.450"). Rounding is half away from zero on the shortest decimal form
+of the float (0.25 → "0.3", 2.675 → "2.68"), as a person rounds.
+
+Everything here takes artifact data only — result objects (:class:`Finding`,
+:class:`Attribution`, :class:`DriveMetrics`, :class:`ApproachResult`) or plain numbers and
+rows of the fleet tables — never a DriveLog, so a report rebuilt from an output folder says
+the same words as the audit that wrote it. Approaches are numbered from 1 in every
+human-facing output (:func:`approach_label`); ``audit.json`` keeps the 0-based ``index``
+and the shown ``number`` beside it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from decimal import ROUND_HALF_UP, Decimal
+from typing import Any, Literal
+
+from erl_audit.result import (
+    ApproachResult,
+    Attribution,
+    Component,
+    DriveMetrics,
+    Finding,
+    SignalChoice,
+)
+
+NS = 1_000_000_000
+#: the most decimals the formatter tries before falling back to the float's exact repr
+MAX_DECIMALS = 15
+
+Relation = Literal["<", "<=", ">", ">=", "=="]
+
+# --------------------------------------------------------------------------- numbers
+
+
+def _round(v: float, decimals: int) -> str:
+    """``v`` with ``decimals`` decimals, rounded half away from zero on its shortest repr."""
+    q = Decimal(repr(float(v))).quantize(Decimal(1).scaleb(-decimals), rounding=ROUND_HALF_UP)
+    s = f"{q:f}"
+    return "0" + s[2:] if s.startswith("-0") and Decimal(s) == 0 else s
+
+
+def _sign(x: float) -> int:
+    return (x > 0) - (x < 0)
+
+
+def _trim(s: str) -> str:
+    """Trailing zeros off a decimal string (its value unchanged): "0.4500" → "0.45"."""
+    if "." not in s or "e" in s.lower():
+        return s
+    s = s.rstrip("0").rstrip(".")
+    return "0" if s in ("-0", "") else s
+
+
+def decimals_for(value: float, others: Iterable[float], digits: int = 2) -> int | None:
+    """The fewest decimals ≥ ``digits`` at which ``value`` and each of ``others``, rounded,
+    order as the exact values do (None: not within :data:`MAX_DECIMALS`)."""
+    refs = [float(o) for o in others if math.isfinite(o)]
+    for d in range(max(digits, 0), MAX_DECIMALS + 1):
+        sv = float(_round(value, d))
+        if all(_sign(sv - float(_round(r, d))) == _sign(value - r) for r in refs):
+            return d
+    return None
+
+
+def fmt_num(value: float | None, digits: int = 2, against: Iterable[float] = ()) -> str:
+    """A number for a person: ``digits`` decimals, or more when that is needed so that the
+    shown value compares with each of ``against`` (shown with :func:`fmt_threshold` at the
+    same precision) as the exact values do. NaN or None: "n/a"; ±inf: "∞"."""
+    if value is None or math.isnan(value):
+        return "n/a"
+    if math.isinf(value):
+        return "∞" if value > 0 else "−∞"
+    d = decimals_for(value, against, digits)
+    return repr(float(value)) if d is None else _round(value, d)
+
+
+def fmt_threshold(threshold: float, value: float | None = None, digits: int = 2) -> str:
+    """A threshold shown beside ``value``: at the precision :func:`fmt_num` gives the value,
+    trailing zeros trimmed (0.45, 5)."""
+    if math.isinf(threshold) or math.isnan(threshold):
+        return fmt_num(threshold)
+    if value is None or not math.isfinite(value):
+        return _trim(_round(threshold, max(digits, 0)))
+    d = decimals_for(value, [threshold], digits)
+    return repr(float(threshold)) if d is None else _trim(_round(threshold, d))
+
+
+def fmt_pair(value: float, threshold: float, digits: int = 2) -> tuple[str, str]:
+    """``value`` and ``threshold`` as shown side by side (their comparison preserved)."""
+    return fmt_num(value, digits, [threshold]), fmt_threshold(threshold, value, digits)
+
+
+def fmt_pct(share: float, digits: int = 0, against: Iterable[float] = ()) -> str:
+    """A share in [0, 1] as a percentage ("40 %"), with as many decimals as it takes for it to
+    compare with each of ``against`` (shares too) as the exact values do."""
+    if math.isnan(share):
+        return "n/a"
+    return f"{fmt_num(100.0 * share, digits, [100.0 * a for a in against])} %"
+
+
+def fmt_signed(value: float | None, digits: int = 1, unit: str = "m") -> str:
+    """A signed quantity ("+12.3 m", "−104.9 m")."""
+    if value is None or math.isnan(value):
+        return "n/a"
+    s = fmt_num(abs(value), digits, [0.0])
+    sign = "+" if value > 0 else "−" if value < 0 else ""
+    return f"{sign}{s} {unit}".rstrip()
+
+
+def fmt_m(value: float | None, digits: int = 1) -> str:
+    return "n/a" if value is None else f"{fmt_num(value, digits)} m"
+
+
+def fmt_positive(value: float, digits: int = 1) -> str:
+    """A positive excess, never shown as 0 (it supports a "> " comparison)."""
+    return fmt_num(value, digits, [0.0])
+
+
+def seconds(t_ns: int, start_ns: int) -> float:
+    """Seconds since the log start (display only)."""
+    return (int(t_ns) - int(start_ns)) / NS
+
+
+def fmt_time(t_ns: int, start_ns: int, digits: int = 1) -> str:
+    """A time as seconds from the log start ("12.3 s")."""
+    return f"{fmt_num(seconds(t_ns, start_ns), digits)} s"
+
+
+def fmt_span(t0_ns: int, t1_ns: int, start_ns: int, digits: int = 1) -> str:
+    """An interval as "a–b s" from the log start, the end shown after the start."""
+    a = seconds(t0_ns, start_ns)
+    b = seconds(t1_ns, start_ns)
+    return f"{fmt_num(a, digits, [b])}–{fmt_num(b, digits, [a])} s"
+
+
+def compare(value: float, threshold: float, relation: Relation, digits: int = 2) -> str:
+    """ "0.4497 < 0.45": a value, its relation and a threshold, the shown numbers agreeing."""
+    v, t = fmt_pair(value, threshold, digits)
+    return f"{v} {relation.replace('<=', '≤').replace('>=', '≥')} {t}"
+
+
+# --------------------------------------------------------------------------- labels
+
+
+def approach_label(index: int) -> str:
+    """The one numbering of approaches in human-facing output: "approach 1" for index 0;
+    −1 (the ticks before the first approach, or the whole log) is "whole log"."""
+    return "whole log" if index < 0 else f"approach {index + 1}"
+
+
+COMPONENT_WORDS: dict[str, str] = {
+    "positional": "the positional residual",
+    "semantic": "the semantic residual",
+    "interaction": "the interaction residual",
+}
+SOURCE_WORDS: dict[str, str] = {
+    "gnss": "the GNSS innovation",
+    "lidar": "the LiDAR innovation",
+    "blackout": "the loss of every external position sensor (blackout penalty)",
+    "timing_mismatch": "a signal-timing mismatch",
+    "staleness": "stale SPaT",
+    "phase_contradiction": "a perceived phase contradicting SPaT",
+    "lead": "a braking or slower lead vehicle",
+    "priority": "a priority / preemption request",
+}
+_GROUP_RULE_WORDS: dict[str, str] = {
+    "stop_bar": "the stop bar's signal group",
+    "configured": "the configured signal group",
+    "only_group": "the only signal group in the SPaT stream",
+    "unresolved": "unresolved: the SPaT stream has several signal groups and the stop bar "
+    "names none, so its phase is unknown and only its staleness counts",
+    "no_spat": "no SPaT channel",
+}
+
+
+def signal_words(choice: SignalChoice) -> str:
+    """Which signal is audited and how it was chosen ("signal group 3 (the stop bar's
+    signal group)")."""
+    how = _GROUP_RULE_WORDS[choice.chosen_by]
+    if choice.group is None or choice.chosen_by == "no_spat":
+        return f"no signal audited ({how})"
+    return f"signal group {choice.group} ({how})"
+
+
+# --------------------------------------------------------------------------- attribution
+
+
+def _source_detail(att: Attribution) -> str:
+    v = att.values
+    if att.source in ("gnss", "lidar"):
+        nums = ", ".join(
+            f"{k} {fmt_num(v[f'delta_{k}_m'], 1)} m"
+            for k in ("gnss", "lidar")
+            if math.isfinite(v.get(f"delta_{k}_m", math.nan))
+        )
+        return f"innovations {nums}"
+    if att.source == "blackout":
+        return f"r_pos {fmt_num(v['r_pos_m'], 1)} m"
+    if att.source == "timing_mismatch":
+        return f"timing mismatch {fmt_num(v['s_timing'], 2)}"
+    if att.source == "staleness":
+        return f"staleness {fmt_num(v['s_stale'], 2)}"
+    if att.source == "phase_contradiction":
+        return "contradiction 1"
+    if att.source == "lead":
+        return f"lead indicator {fmt_num(v['rho_lead'], 2)}"
+    return "priority request active"
+
+
+def attribution_sentence(att: Attribution) -> str:
+    """What drove τ down, saying the rule and its figures: "the semantic residual (a
+    signal-timing mismatch: timing mismatch 0.80), the component whose part of r̄ rose most
+    over the 3 s before (from 0.8 m to 6.1 m; its share from 5 % to 40 %); the positional
+    share was 60 %". Shares that are shown beside one another never read as equal when they
+    are not."""
+    c: Component = att.component
+    head = f"{COMPONENT_WORDS[c]} ({SOURCE_WORDS[att.source]}: {_source_detail(att)})"
+    if not att.shares_before or not att.parts_m:
+        return f"{head}; {fmt_pct(att.shares[c])} of r̄"
+    w = fmt_num(att.window_s, 0, [])
+    p0, p1 = att.parts_before_m[c], att.parts_m[c]
+    s0, s1 = att.shares_before[c], att.shares[c]
+    rule = (
+        f"the component whose part of r̄ rose most over the {w} s before "
+        f"(from {fmt_num(p0, 1, [p1])} m to {fmt_num(p1, 1, [p0])} m; its share from "
+        f"{fmt_pct(s0, 0, [s1])} to {fmt_pct(s1, 0, [s0])})"
+    )
+    bigger = [k for k, s in att.shares.items() if k != c and s > s1]
+    others = [
+        f"the {k} share was {fmt_pct(att.shares[k], 0, [s1])}"
+        for k in sorted(bigger, key=lambda k: -att.shares[k])
+    ]
+    return f"{head}, {rule}" + (f"; {', '.join(others)}" if others else "")
+
+
+# --------------------------------------------------------------------------- motion
+
+
+def rest_words(m: DriveMetrics, would: bool = False) -> str:
+    """Where a drive came to rest, per DESIGN §6 (the last stop it did not leave again, else
+    where it was at the end): "came to rest 2.1 m before the stop bar (clearance +2.1 m)"."""
+    if m.stopped:
+        verb = "come to rest" if would else "came to rest"
+    else:
+        verb = "still been moving at the end" if would else "was still moving at the end"
+    c = m.clearance_m
+    if c is None:
+        return verb + ("" if m.rest_s_m is None else f" at s = {fmt_num(m.rest_s_m, 1)} m")
+    if not m.stopped:
+        verb = "ended the approach"
+    side = "before" if c >= 0 else "past"
+    return f"{verb} {fmt_num(abs(c), 1)} m {side} the stop bar (clearance {fmt_signed(c)})"
+
+
+def gated_outcome_words(recorded: DriveMetrics, gated: DriveMetrics | None) -> str:
+    """The ERL-gated counterfactual beside the recorded drive (empty without one)."""
+    if gated is None:
+        return ""
+    c = gated.clearance_m
+    where = (
+        "stopped"
+        if c is None
+        else f"stopped {fmt_num(c, 1)} m before the stop bar"
+        if c >= 0
+        else f"stopped {fmt_num(-c, 1)} m past the stop bar"
+    )
+    return (
+        f"the ERL-gated vehicle would have {where} using "
+        f"{fmt_num(gated.energy_traction_kj, 1)} kJ (recorded: clearance "
+        f"{fmt_m(recorded.clearance_m)}, {fmt_num(recorded.energy_traction_kj, 1)} kJ)"
+    )
+
+
+def recorded_outcome_words(
+    clearance_m: float | None, ran_red: bool | None, min_gap_m: float | None
+) -> str:
+    """The recorded drive's outcome, labelled ("recorded: clearance −104.9 m, ran red")."""
+    bits = [f"clearance {fmt_signed(clearance_m)}"]
+    if ran_red:
+        bits.append("ran red")
+    if min_gap_m is not None and math.isfinite(min_gap_m):
+        bits.append(f"min gap {fmt_num(min_gap_m, 1)} m")
+    return "recorded: " + ", ".join(bits)
+
+
+def fleet_outcome_tooltip(row: Mapping[str, Any]) -> str:
+    """The fleet index's tooltip for a ``logs.parquet`` row: the recorded outcome beside the
+    gated one, each labelled."""
+    rec = recorded_outcome_words(
+        row.get("recorded_clearance_m"), row.get("recorded_ran_red"), row.get("recorded_min_gap_m")
+    )
+    src = row.get("gated_from")
+    label = "ERL-gated (counterfactual)" if src == "counterfactual" else "ERL-gated (= recorded)"
+    return f"{rec}; {label}: clearance {fmt_signed(row.get('gated_clearance_m'))}"
+
+
+# --------------------------------------------------------------------------- findings
+
+
+def broke_words(ran_red_after: bool, min_gap_m: float | None, g_min_m: float) -> list[str]:
+    """The constraints a recorded drive broke (red crossing, gap below g_min)."""
+    out = []
+    if ran_red_after:
+        out.append("crossed the stop bar on red")
+    if min_gap_m is not None and min_gap_m < g_min_m:
+        gap, g = fmt_pair(min_gap_m, g_min_m, 1)
+        out.append(f"closed to {gap} m behind the lead (g_min {g} m)")
+    return out
+
+
+def revocation_head(
+    tau: float,
+    tau_safe: float,
+    t_ns: int,
+    start_ns: int,
+    dist_to_go_m: float | None,
+    why: str,
+) -> str:
+    """ "Trust fell to 0.4497 (< τ_safe 0.45) at t = 12.3 s, 80 m before the stop bar, driven
+    by …"."""
+    v, t = fmt_pair(tau, tau_safe, 3)
+    if dist_to_go_m is None or not math.isfinite(dist_to_go_m):
+        where = ""
+    elif dist_to_go_m > 0:
+        where = f", {fmt_num(dist_to_go_m, 0, [0.0])} m before the stop bar"
+    else:
+        where = f", {fmt_num(-dist_to_go_m, 0)} m past the stop bar"
+    return (
+        f"Trust fell to {v} (< τ_safe {t}) at t = {fmt_time(t_ns, start_ns)}{where}, "
+        f"driven by {why}"
+    )
+
+
+def _and(parts: Sequence[str]) -> str:
+    return " and ".join(parts)
+
+
+def confirmed_sentence(head: str, manual: bool, t_ns: int, start_ns: int) -> str:
+    how = "the driver took over (manual mode)" if manual else "the vehicle revoked eco authority"
+    return f"{head}; {how} at {fmt_time(t_ns, start_ns)}, as the gate requires."
+
+
+def late_sentence(
+    head: str, t_ns: int, start_ns: int, late_s: float, broke: Sequence[str], gated: str
+) -> str:
+    return (
+        f"{head}; the vehicle revoked eco authority only at {fmt_time(t_ns, start_ns)}, "
+        f"{fmt_positive(late_s)} s late"
+        + (f", and {_and(broke)}" if broke else "")
+        + (f"; {gated}" if gated else "")
+        + "."
+    )
+
+
+def required_sentence(head: str, missed: bool, broke: Sequence[str], gated: str) -> str:
+    if missed:
+        did = ", but the vehicle kept eco-driving" + (f" and {_and(broke)}" if broke else "")
+    else:
+        did = " (the log has no control channel to show what the vehicle did)" + (
+            f"; the recorded trajectory then {_and(broke)}" if broke else ""
+        )
+    return (
+        f"{head}; eco authority should have been revoked{did}"
+        + (f"; {gated}" if gated else "")
+        + "."
+    )
+
+
+def inadmissible_sentence(
+    t0_ns: int,
+    t1_ns: int,
+    start_ns: int,
+    source: str,
+    min_tau: float,
+    max_tau_adm: float,
+    lead: bool,
+    negative_ticks: int,
+    tau_safe: float | None,
+) -> str:
+    """``tau_safe`` set: Lemma 1's premise failed (trust at or above τ_safe on the stretch)."""
+    v, t = fmt_num(min_tau, 2, [max_tau_adm]), fmt_num(max_tau_adm, 2, [min_tau])
+    what = "a braking lead" if lead else "the stop bar"
+    return (
+        f"From {fmt_time(t0_ns, start_ns)} to {fmt_time(t1_ns, start_ns)} eco authority was held "
+        f"({source}) while trust {v} was below the Theorem 1 threshold τ_adm up to {t} for {what}"
+        + (
+            f" (margin < 0 on {negative_ticks} tick(s): no trust level was enough)"
+            if negative_ticks
+            else ""
+        )
+        + (
+            f": τ_safe {fmt_threshold(tau_safe)} was not conservative here (Lemma 1's premise "
+            "failed)."
+            if tau_safe is not None
+            else "."
+        )
+    )
+
+
+def point_of_no_return_sentence(
+    t0_ns: int, start_ns: int, source: str, lead: bool, min_margin_m: float
+) -> str:
+    what = "a braking lead" if lead else "the stop bar (signal not green at the ETA)"
+    return (
+        f"From {fmt_time(t0_ns, start_ns)} eco authority was held ({source}) past the point of no "
+        f"return for {what}: the fallback could no longer stop in time "
+        f"(margin down to {fmt_num(min_margin_m, 1, [0.0])} m)."
+    )
+
+
+def spurious_sentence(
+    t0_ns: int, t1_ns: int, start_ns: int, tau_safe: float, min_tau: float
+) -> str:
+    v, t = fmt_pair(min_tau, tau_safe, 2)
+    return (
+        f"From {fmt_time(t0_ns, start_ns)} to {fmt_time(t1_ns, start_ns)} the vehicle was in "
+        f"fallback although the recomputed trust stayed at or above τ_safe {t} (min {v}): eco "
+        "authority was revoked for nothing."
+    )
+
+
+BOUND_CLASS_WORDS: dict[str, str] = {
+    "misleading": "exceeded the trust-implied bound σ_r·ln(1/τ), within the alert limit",
+    "hazardously_misleading": "exceeded the alert limit while the trust-implied bound was below "
+    "it (trust above τ_safe)",
+    "misleading_while_unavailable": "exceeded the trust-implied bound, which was already at or "
+    "above the alert limit (trust at or below τ_safe)",
+}
+
+
+def bound_sentence(
+    cls: str,
+    ticks: int,
+    stretches: int,
+    t0_ns: int,
+    start_ns: int,
+    max_excess_m: float,
+    over_alert_limit_m: float,
+    alert_limit_m: float,
+) -> str:
+    return (
+        f"On {ticks} tick(s) in {stretches} stretch(es) from {fmt_time(t0_ns, start_ns)} the "
+        f"position error {BOUND_CLASS_WORDS[cls]} (by up to {fmt_positive(max_excess_m)} m"
+        + (
+            f", {fmt_positive(over_alert_limit_m)} m past the alert limit "
+            f"{fmt_threshold(alert_limit_m, None, 1)} m"
+            if over_alert_limit_m > 0
+            else ""
+        )
+        + "): the trust score was overconfident there (assumption iv failed)."
+    )
+
+
+def stretches_words(spans: Sequence[tuple[int, int]], start_ns: int) -> str:
+    return ", ".join(fmt_span(a, b, start_ns) for a, b in spans)
+
+
+def hazard_crossing_sentence(
+    t_ns: int, start_ns: int, phase: str, mode: str, position_source: str
+) -> str:
+    return (
+        f"The recorded drive crossed the stop bar at {fmt_time(t_ns, start_ns)} while the SPaT "
+        f"said {phase}, {mode} (position from {position_source})."
+    )
+
+
+def hazard_gap_sentence(
+    t0_ns: int,
+    t1_ns: int,
+    start_ns: int,
+    min_gap_m: float,
+    g_min_m: float,
+    mode: str,
+    eco_on_part: bool,
+) -> str:
+    gap, g = fmt_pair(min_gap_m, g_min_m, 1)
+    return (
+        f"From {fmt_time(t0_ns, start_ns)} to {fmt_time(t1_ns, start_ns)} the recorded drive "
+        f"closed to {gap} m behind the lead (g_min {g} m), {mode}"
+        + (" (eco authority held on part of it)" if eco_on_part else "")
+        + "."
+    )
+
+
+def mode_words(source: str, eco: bool, recorded_mode: str | None) -> str:
+    """The authority at a moment: the recomputed gate's, or the recorded mode."""
+    if source == "recomputed":
+        return "eco authority held (recomputed gate)" if eco else "in fallback (recomputed gate)"
+    return {
+        "eco": "in eco mode",
+        "fallback": "in fallback",
+        "manual": "in manual mode",
+    }.get(recorded_mode or "", "in an unknown mode")
+
+
+def gap_quality_sentence(channel: str, count: int, max_age_s: float, longest_s: float) -> str:
+    return (
+        f"{channel}: {count} gap(s) longer than its availability window "
+        f"{fmt_num(max_age_s, 2, [longest_s])} s, the longest {fmt_num(longest_s, 1, [max_age_s])} s."
+    )
+
+
+def invalid_quality_sentence(
+    channel: str, count: int, stretches: int, t0_ns: int, start_ns: int
+) -> str:
+    return (
+        f"{channel}: {count} sample(s) flagged invalid (no fix), in {stretches} stretch(es) "
+        f"from {fmt_time(t0_ns, start_ns)}."
+    )
+
+
+def spat_stopped_sentence(t_ns: int, start_ns: int, silent_s: float, stale_after_s: float) -> str:
+    return (
+        f"spat: the SPaT stream stopped at {fmt_time(t_ns, start_ns)}, "
+        f"{fmt_num(silent_s, 1, [stale_after_s])} s before the log ended."
+    )
+
+
+def configuration_sentence(kappa: float, ln_1_over_tau_safe: float) -> str:
+    k, need = fmt_pair(kappa, ln_1_over_tau_safe, 2)
+    return (
+        f"The blackout penalty κ = {k} is below ln(1/τ_safe) = {need}: a total loss of external "
+        "sensing alone never revokes eco authority, and after a long drift the penalty can even "
+        "raise trust."
+    )
+
+
+def finding_event_text(f: Finding) -> str:
+    """A finding as a Rerun text event: "[critical] missed_revocation (approach 1): …"."""
+    return f"[{f.severity}] {f.kind} ({approach_label(f.approach)}): {f.sentence}"
+
+
+def approach_heading(ap: ApproachResult) -> str:
+    """ "Approach 1 — stop bar at 250.0 m, signal group 3 (the stop bar's signal group)"."""
+    bar = ap.stop_bar
+    if bar is None:
+        return f"Approach {ap.number} — no stop bar"
+    name = (
+        bar.name
+        if bar.name and bar.name.strip().lower() not in ("stop bar", "stopbar", "stop_bar")
+        else ""
+    )
+    bits = [
+        f"stop bar “{name}” at {fmt_num(bar.s_m, 1)} m"
+        if name
+        else f"stop bar at {fmt_num(bar.s_m, 1)} m"
+    ]
+    bits.append(signal_words(ap.signal))
+    return f"Approach {ap.number} — " + ", ".join(bits)
