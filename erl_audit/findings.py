@@ -116,10 +116,11 @@ def severity_table_markdown() -> str:
 
 
 def intervals(
-    flag: BoolA, t: I64, dt_ns: int, merge_gap_ns: int = 0
+    flag: BoolA, t: I64, dt_ns: int, end_ns: int, merge_gap_ns: int = 0
 ) -> list[tuple[int, int, int, int]]:
     """Runs of set flags as (i_start, i_stop, t_start_ns, t_end_ns), half-open, with runs
-    closer than ``merge_gap_ns`` merged."""
+    closer than ``merge_gap_ns`` merged; a run ends one period ``dt_ns`` after its last
+    flagged sample, never after ``end_ns`` (the log's end: a finding never runs past it)."""
     if not flag.any():
         return []
     f = np.concatenate([[False], flag, [False]])
@@ -132,7 +133,7 @@ def intervals(
             runs[-1][1] = b
         else:
             runs.append([a, b])
-    return [(a, b, int(t[a]), int(t[b - 1]) + dt_ns) for a, b in runs]
+    return [(a, b, int(t[a]), max(int(t[a]), min(int(t[b - 1]) + dt_ns, end_ns))) for a, b in runs]
 
 
 def attribute(
@@ -374,7 +375,7 @@ def _admissibility_findings(
     out: list[Finding] = []
     # margin < 0 gives τ_adm > 1 > τ: no trust level is enough there (DESIGN §5)
     inad = held & active & (tau < tau_adm)
-    for i0, i1, t0, t1 in intervals(inad, t, dt_ns, merge_gap_ns=NS):
+    for i0, i1, t0, t1 in intervals(inad, t, dt_ns, c.end_ns, merge_gap_ns=NS):
         sl = slice(i0, i1)
         lemma = bool(np.any(tau[sl] >= config.tau_safe))
         lead = int(tl["constraint"][a + i0]) == CONSTRAINT_LEAD
@@ -409,7 +410,7 @@ def _admissibility_findings(
             )
         )
     pnr = held & active & (margin < 0)
-    for i0, i1, t0, t1 in intervals(pnr, t, dt_ns, merge_gap_ns=NS):
+    for i0, i1, t0, t1 in intervals(pnr, t, dt_ns, c.end_ns, merge_gap_ns=NS):
         sl = slice(i0, i1)
         lead = int(tl["constraint"][a + i0]) == CONSTRAINT_LEAD
         out.append(
@@ -444,7 +445,7 @@ def _spurious_findings(
         flag &= ~((t >= ap.revocation_ns - tol) & (t <= ap.revocation_ns + tol))
     out = []
     dt_ns = round(config.dt_s * NS)
-    for i0, i1, t0, t1 in intervals(flag, t, dt_ns, merge_gap_ns=NS):
+    for i0, i1, t0, t1 in intervals(flag, t, dt_ns, c.end_ns, merge_gap_ns=NS):
         tau = tl.f("tau")[a + i0 : a + i1]
         out.append(
             Finding(
@@ -497,7 +498,7 @@ def _bound_findings(
     for name in INTEGRITY_CLASSES:
         flag = flags[name]
         # the stretches cover violating ticks only (no merging across clean ticks)
-        runs = intervals(flag, t, dt_ns)
+        runs = intervals(flag, t, dt_ns, c.end_ns)
         if not runs:
             continue
         excess = float(np.max((pe - pl)[flag]))
@@ -560,7 +561,7 @@ def _hazard_findings(
                 "recorded_hazard",
                 severity("recorded_hazard", "eco" if eco else "not_eco"),
                 x,
-                x + dt_ns,
+                min(x + dt_ns, c.end_ns),
                 ap.index,
                 wd.hazard_crossing_sentence(x, start, ph, mode_words(i), ap.position_source),
                 {
@@ -577,7 +578,7 @@ def _hazard_findings(
     with np.errstate(invalid="ignore"):
         close = ls.available & (ls.gap_m < config.g_min_m)
     seg = tl["approach"]
-    for i0, i1, t0, t1 in intervals(close, tl.t_ns, dt_ns, merge_gap_ns=NS):
+    for i0, i1, t0, t1 in intervals(close, tl.t_ns, dt_ns, c.end_ns, merge_gap_ns=NS):
         sl = slice(i0, i1)
         w = close[sl]
         eco = bool(np.any(held[sl] & w))
@@ -646,7 +647,7 @@ def _quality_findings(log: DriveLog, c: Computed, config: AuditConfig) -> list[F
             )
         invalid = ~m.valid_mask(tab)
         if invalid.any():
-            runs = intervals(invalid, t_all, dt_ns, merge_gap_ns=NS)
+            runs = intervals(invalid, t_all, dt_ns, c.end_ns, merge_gap_ns=NS)
             total = int(invalid.sum())
             out.append(
                 Finding(
@@ -695,11 +696,6 @@ def _configuration_findings(log: DriveLog, config: AuditConfig) -> list[Finding]
     ]
 
 
-def _log_end_ns(log: DriveLog, c: Computed) -> int:
-    """Where findings end at the latest: the log's end (never before its last tick)."""
-    return max(log.end_ns, int(c.timeline.t_ns[-1])) if len(c.timeline) else log.end_ns
-
-
 def _clipped(f: Finding, start_ns: int, end_ns: int) -> Finding:
     """The finding with its interval and stretches clipped to the log: a stretch that ends
     one tick period after the last tick ends at the log's end instead."""
@@ -746,7 +742,7 @@ def build_findings(
     out += _hazard_findings(log, c, approaches, config)
     out += _quality_findings(log, c, config)
     out += _configuration_findings(log, config)
-    out = [_clipped(f, log.start_ns, _log_end_ns(log, c)) for f in out]
+    out = [_clipped(f, log.start_ns, c.end_ns) for f in out]
     out.sort(key=lambda f: (f.t_start_ns, -SEVERITY_RANK[f.severity], f.kind))
     return tuple(out)
 

@@ -64,6 +64,8 @@ class Computed:
     #: every sensor's availability window as used (gnss, lidar, lead), in channel order
     availability: dict[str, SensorAvailability]
     semantic_available: bool
+    #: where the log ends (never before its last tick): no finding runs past it
+    end_ns: int
     alignment: dict[str, float | int] = field(default_factory=dict)
 
 
@@ -308,6 +310,7 @@ def compute(log: DriveLog, config: AuditConfig) -> Computed:
         pre=pre,
         sensors=sensors,
         availability=availability,
+        end_ns=max(log.end_ns, int(ticks[-1])),
         semantic_available=spat is not None,
         alignment=alignment,
     )

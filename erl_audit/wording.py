@@ -228,10 +228,14 @@ def attribution_sentence(att: Attribution) -> str:
     w = fmt_num(att.window_s, 0, [])
     p0, p1 = att.parts_before_m[c], att.parts_m[c]
     s0, s1 = att.shares_before[c], att.shares[c]
+    share = (
+        f"its share stayed at {fmt_pct(s1)}"
+        if s0 == s1
+        else f"its share from {fmt_pct(s0, 0, [s1])} to {fmt_pct(s1, 0, [s0])}"
+    )
     rule = (
         f"the component whose part of r̄ rose most over the {w} s before "
-        f"(from {fmt_num(p0, 1, [p1])} m to {fmt_num(p1, 1, [p0])} m; its share from "
-        f"{fmt_pct(s0, 0, [s1])} to {fmt_pct(s1, 0, [s0])})"
+        f"(from {fmt_num(p0, 1, [p1])} m to {fmt_num(p1, 1, [p0])} m; {share})"
     )
     bigger = [k for k, s in att.shares.items() if k != c and s > s1]
     others = [
@@ -451,7 +455,7 @@ def bound_sentence(
         f"position error {BOUND_CLASS_WORDS[cls]} (by up to {fmt_positive(max_excess_m)} m"
         + (
             f", {fmt_positive(over_alert_limit_m)} m past the alert limit "
-            f"{fmt_threshold(alert_limit_m, None, 1)} m"
+            f"{fmt_num(alert_limit_m, 1)} m"
             if over_alert_limit_m > 0
             else ""
         )

@@ -1,0 +1,75 @@
+"""audit.json fields of schema 2 (issue 11): the effective availability window per sensor,
+the approach's number and audited signal, the integrity tick counts, the stops."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from erl_audit.config import AuditConfig
+from erl_audit.engine import audit
+from erl_audit.model import DriveLog
+from erl_audit.output import SCHEMA_VERSION, audit_json
+from tests.erl_audit.conftest import lead_table, make_log, times
+
+CFG = AuditConfig()
+
+
+def _lead_log() -> DriveLog:
+    # a 1 Hz lead (samples at 0, 1, …, 10 s) far ahead, GNSS at 10 Hz
+    return make_log(
+        duration_s=10,
+        speed=10.0,
+        belief=lambda x: 10 * x,
+        gnss=lambda x: 10 * x,
+        bar_s_m=200.0,
+        extra={
+            "lead": lead_table(times(10, 1), 80.0, 10.0, 0.0),
+            "spat": {
+                "t_ns": times(10, 1),
+                "signal_group": np.ones(11, dtype=np.int64),
+                "phase": np.full(11, "green"),
+            },
+        },
+    )
+
+
+def test_effective_max_age_is_recorded_resolved() -> None:
+    a = json.loads(audit_json(audit(_lead_log(), CFG)))
+    assert a["schema_version"] == SCHEMA_VERSION == "2"
+    # "auto": max(0.5 s, 1.5 × the median period): 1.5 s for the 1 Hz lead, 0.5 s for 10 Hz GNSS
+    assert a["sensors"]["lead"] == {
+        "max_age_ns": 1_500_000_000,
+        "max_age_s": 1.5,
+        "max_age_rule": "auto",
+        "available_fraction": 1.0,
+    }
+    assert a["sensors"]["gnss"]["max_age_s"] == 0.5
+    assert a["sensors"]["gnss"]["max_age_rule"] == "auto"
+
+
+def test_configured_max_age_and_its_availability() -> None:
+    res = audit(_lead_log(), CFG.with_values(max_age_lead_s=0.5))
+    lead = res.sensors["lead"]
+    assert (lead.max_age_ns, lead.rule) == (500_000_000, "configured")
+    # ticks k = 0 … 100 (0.1 s); the latest 1 Hz sample is (k mod 10)·0.1 s old, available
+    # while younger than 0.5 s: k mod 10 ∈ {0, …, 4}, 10·5 + 1 (k = 100) = 51 of 101 ticks
+    assert lead.available_fraction == pytest.approx(51 / 101)
+
+
+def test_approach_number_signal_and_counts() -> None:
+    a = json.loads(audit_json(audit(_lead_log(), CFG)))
+    ap = a["approaches"][0]
+    assert (ap["index"], ap["number"]) == (0, 1)
+    assert ap["signal"] == {"group": 1, "chosen_by": "stop_bar"}
+    assert a["integrity_ticks"] == {
+        "misleading": 0,
+        "hazardously_misleading": 0,
+        "misleading_while_unavailable": 0,
+        "evaluated": 0,  # no truth
+    }
+    # 10 m/s throughout: no halt, so no stops and no rest
+    assert ap["recorded"]["stops"] == []
+    assert ap["recorded"]["stopped"] is False

@@ -1,0 +1,160 @@
+"""The wording engine (erl_audit/wording.py): the number formatter's rule of DESIGN §5 (a
+shown number never contradicts the comparison it supports) and the sentences, on values
+chosen by hand."""
+
+from __future__ import annotations
+
+import math
+
+from hypothesis import given
+from hypothesis import strategies as st
+
+from erl_audit import wording as wd
+from erl_audit.result import Attribution, DriveMetrics, Finding, SignalChoice
+
+finite = st.floats(allow_nan=False, allow_infinity=False, min_value=-1e12, max_value=1e12)
+digits = st.integers(min_value=0, max_value=4)
+
+
+@given(finite, finite, digits)
+def test_shown_pair_orders_as_the_values_do(v: float, t: float, d: int) -> None:
+    sv, stv = wd.fmt_pair(v, t, d)
+    pv, pt = float(sv), float(stv)
+    if v < t:
+        assert pv < pt
+    elif v > t:
+        assert pv > pt
+    else:
+        assert pv == pt
+    # ≤ and ≥ follow from the strict cases and equality
+    assert (pv <= pt) == (v <= t)
+    assert (pv >= pt) == (v >= t)
+
+
+@given(finite, st.lists(finite, min_size=1, max_size=4), digits)
+def test_a_value_orders_against_every_reference(v: float, refs: list[float], d: int) -> None:
+    dec = wd.decimals_for(v, refs, d)
+    if dec is None:  # beyond MAX_DECIMALS the value is shown exactly (its repr)
+        assert float(wd.fmt_num(v, d, refs)) == v
+        return
+    shown = float(wd.fmt_num(v, d, refs))
+    for r in refs:
+        shown_r = float(wd.fmt_num(r, dec))  # each reference at the value's precision
+        assert (shown > shown_r) == (v > r)
+        assert (shown < shown_r) == (v < r)
+
+
+def test_tau_just_below_tau_safe_shows_enough_digits() -> None:
+    # 0.4497 rounds to 0.450 at three decimals: the comparison needs a fourth
+    assert wd.fmt_pair(0.4497, 0.45, 3) == ("0.4497", "0.45")
+    assert wd.compare(0.4497, 0.45, "<", 3) == "0.4497 < 0.45"
+    head = wd.revocation_head(0.4497, 0.45, 12_300_000_000, 0, 80.0, "x")
+    assert head.startswith("Trust fell to 0.4497 (< τ_safe 0.45) at t = 12.3 s, 80 m before")
+    # a clear case keeps the requested precision
+    assert wd.fmt_pair(0.42, 0.45, 3) == ("0.420", "0.45")
+
+
+def test_rounding_is_half_away_from_zero_on_the_decimal_form() -> None:
+    assert wd.fmt_num(0.25, 1) == "0.3"
+    assert wd.fmt_num(0.75, 1) == "0.8"
+    assert wd.fmt_num(2.675, 2) == "2.68"  # the float is 2.67499999…, written 2.675
+    assert wd.fmt_num(-0.25, 1) == "-0.3"
+    assert wd.fmt_num(-0.001, 2) == "0.00"  # no "-0.00"
+    assert wd.fmt_num(float("nan")) == "n/a" and wd.fmt_num(None) == "n/a"
+
+
+def test_positive_excess_never_shows_as_zero() -> None:
+    assert wd.fmt_positive(0.04) == "0.04"
+    assert wd.fmt_positive(0.3) == "0.3"
+    assert wd.fmt_signed(-104.9) == "−104.9 m"
+    assert wd.fmt_signed(15.3) == "+15.3 m"
+
+
+def test_percent_shares_that_differ_never_read_equal() -> None:
+    assert wd.fmt_pct(0.4) == "40 %"
+    assert wd.fmt_pct(0.401, 0, [0.404]) == "40.1 %"
+    assert wd.fmt_pct(0.404, 0, [0.401]) == "40.4 %"
+
+
+def test_attribution_sentence_states_the_rule_and_its_figures() -> None:
+    # semantic part of r̄ rose from 0.5 m (5 % of 10 m) to 6 m (40 % of 15 m) in 3 s; the
+    # positional part went 9.5 → 9 m (95 % → 60 %): the semantic one rose most
+    att = Attribution(
+        "semantic",
+        "timing_mismatch",
+        {"positional": 0.6, "semantic": 0.4, "interaction": 0.0},
+        {"s_timing": 0.8},
+        shares_before={"positional": 0.95, "semantic": 0.05, "interaction": 0.0},
+        parts_before_m={"positional": 9.5, "semantic": 0.5, "interaction": 0.0},
+        parts_m={"positional": 9.0, "semantic": 6.0, "interaction": 0.0},
+        window_s=3.0,
+    )
+    assert wd.attribution_sentence(att) == (
+        "the semantic residual (a signal-timing mismatch: timing mismatch 0.80), the component "
+        "whose part of r̄ rose most over the 3 s before (from 0.5 m to 6.0 m; its share from "
+        "5 % to 40 %); the positional share was 60 %"
+    )
+
+
+def test_attribution_with_one_component_says_its_share_stayed() -> None:
+    att = Attribution(
+        "positional",
+        "gnss",
+        {"positional": 1.0, "semantic": 0.0, "interaction": 0.0},
+        {"delta_gnss_m": 13.4, "delta_lidar_m": math.nan},
+        shares_before={"positional": 1.0, "semantic": 0.0, "interaction": 0.0},
+        parts_before_m={"positional": 10.4, "semantic": 0.0, "interaction": 0.0},
+        parts_m={"positional": 12.0, "semantic": 0.0, "interaction": 0.0},
+        window_s=3.0,
+    )
+    s = wd.attribution_sentence(att)
+    assert s.endswith("(from 10.4 m to 12.0 m; its share stayed at 100 %)")
+    assert "innovations gnss 13.4 m" in s and "lidar" not in s
+
+
+def _drive(clearance: float | None, stopped: bool, rest_s: float | None) -> DriveMetrics:
+    return DriveMetrics(clearance, rest_s, 0, stopped, 0.0, 0.0, False, None)
+
+
+def test_rest_words() -> None:
+    assert wd.rest_words(_drive(2.1, True, 147.9)) == (
+        "came to rest 2.1 m before the stop bar (clearance +2.1 m)"
+    )
+    assert wd.rest_words(_drive(-104.9, False, 254.9)) == (
+        "ended the approach 104.9 m past the stop bar (clearance −104.9 m)"
+    )
+    assert wd.rest_words(_drive(None, True, 84.2)) == "came to rest at s = 84.2 m"
+    assert wd.rest_words(_drive(None, False, None), would=True) == "still been moving at the end"
+
+
+def test_recorded_outcome_beside_the_gated_one() -> None:
+    row = {
+        "recorded_clearance_m": -104.9,
+        "recorded_ran_red": True,
+        "recorded_min_gap_m": None,
+        "gated_from": "counterfactual",
+        "gated_clearance_m": 15.3,
+    }
+    assert wd.fleet_outcome_tooltip(row) == (
+        "recorded: clearance −104.9 m, ran red; ERL-gated (counterfactual): clearance +15.3 m"
+    )
+
+
+def test_one_numbering_of_approaches() -> None:
+    assert wd.approach_label(0) == "approach 1"
+    assert wd.approach_label(-1) == "whole log"
+    f = Finding("recorded_hazard", "critical", 0, 1, 0, "It crossed.")
+    assert wd.finding_event_text(f) == "[critical] recorded_hazard (approach 1): It crossed."
+
+
+def test_signal_words() -> None:
+    assert wd.signal_words(SignalChoice(3, "stop_bar")) == (
+        "signal group 3 (the stop bar's signal group)"
+    )
+    assert wd.signal_words(SignalChoice(None, "unresolved")).startswith("no signal audited")
+
+
+def test_gap_sentence_keeps_its_comparison() -> None:
+    # 4.96 m below g_min 5 m must not read "5.0 m behind the lead (g_min 5 m)"
+    s = wd.hazard_gap_sentence(0, 2 * 10**9, 0, 4.96, 5.0, "in eco mode", False)
+    assert "closed to 4.96 m behind the lead (g_min 5 m)" in s
