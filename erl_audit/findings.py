@@ -198,6 +198,24 @@ def attribute(
     )
 
 
+def _with_lead(att: Attribution, log: DriveLog, t_ns: int, config: AuditConfig) -> Attribution:
+    """For a lead attribution, the lead's state at the onset (gap, speed, acceleration) and
+    the deceleration it required (a_req = ρ_lead·a_dec while ρ_lead < 1), so no report
+    needs the log to say it."""
+    if att.source != "lead":
+        return att
+    ls = m.lead_state(log.get("lead"), np.array([t_ns], dtype=np.int64), config)
+    rho = att.values["rho_lead"]
+    extra = {
+        "gap_m": float(ls.gap_m[0]),
+        "lead_speed_mps": float(ls.speed_mps[0]),
+        "lead_accel_mps2": float(ls.accel_mps2[0]),
+        "a_req_mps2": rho * config.a_dec_mps2 if rho < 1 else float("nan"),
+        "a_dec_mps2": config.a_dec_mps2,
+    }
+    return replace(att, values={**att.values, **extra})
+
+
 def _with_signal_times(
     att: Attribution, log: DriveLog, c: Computed, ap: ApproachResult, i: int
 ) -> Attribution:
@@ -250,6 +268,7 @@ def _revocation_findings(
         return out
     i = int(np.searchsorted(tl.t_ns, ap.revocation_ns))
     att = _with_signal_times(attribute(dict(tl.items()), i, config), log, c, ap, i)
+    att = _with_lead(att, log, int(tl.t_ns[i]), config)
     why = wd.attribution_sentence(att)
     tau = att.values["tau"]
     # the Table I trigger is set only while ŝ is before the bar; with no bar, there is none
@@ -271,6 +290,7 @@ def _revocation_findings(
         "tau": tau,
         "tau_safe": config.tau_safe,
         "before_stop_bar": before_bar,
+        "dist_to_go_m": togo if ap.stop_bar is not None and np.isfinite(togo) else None,
         "constraint_active": active,
         "recorded_revocation_s": None
         if ap.recorded_revocation_ns is None

@@ -193,26 +193,75 @@ def signal_words(choice: SignalChoice) -> str:
 # --------------------------------------------------------------------------- attribution
 
 
-def _source_detail(att: Attribution) -> str:
+def _finite(v: Mapping[str, float], key: str) -> float | None:
+    x = v.get(key)
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def attribution_detail(att: Attribution) -> str:
+    """The figures behind an attribution's source, from the attribution's own values (no
+    log needed): "the SPaT moved the green from 15.0 s to 20.0 s (timing mismatch 1.00)"."""
     v = att.values
-    if att.source in ("gnss", "lidar"):
-        nums = ", ".join(
-            f"{k} {fmt_num(v[f'delta_{k}_m'], 1)} m"
-            for k in ("gnss", "lidar")
-            if math.isfinite(v.get(f"delta_{k}_m", math.nan))
+    src = att.source
+    if src in ("gnss", "lidar"):
+        name = "GNSS" if src == "gnss" else "LiDAR"
+        other, other_name = ("lidar", "LiDAR") if src == "gnss" else ("gnss", "GNSS")
+        d = _finite(v, f"delta_{src}_m")
+        d_other = _finite(v, f"delta_{other}_m")
+        out = [f"the {name} fix disagreed with the belief by {fmt_m(d)}"]
+        if d_other is not None:
+            out.append(f"the {other_name} fix by {fmt_m(d_other)}")
+        rp = _finite(v, "r_pos_m")
+        if rp is not None:
+            out.append(f"r_pos {fmt_m(rp)}")
+        return ", ".join(out)
+    if src == "blackout":
+        return (
+            "no external position sensor was available, so r_pos is the blackout penalty "
+            f"κ·σ_r = {fmt_m(_finite(v, 'r_pos_m'))}"
         )
-        return f"innovations {nums}"
-    if att.source == "blackout":
-        return f"r_pos {fmt_num(v['r_pos_m'], 1)} m"
-    if att.source == "timing_mismatch":
-        return f"timing mismatch {fmt_num(v['s_timing'], 2)}"
-    if att.source == "staleness":
-        return f"staleness {fmt_num(v['s_stale'], 2)}"
-    if att.source == "phase_contradiction":
-        return "contradiction 1"
-    if att.source == "lead":
-        return f"lead indicator {fmt_num(v['rho_lead'], 2)}"
-    return "priority request active"
+    if src == "timing_mismatch":
+        g0, g = _finite(v, "g0_start_s"), _finite(v, "g_start_s")
+        e0, e1 = _finite(v, "g0_end_s"), _finite(v, "g_end_s")
+        ind = f"timing mismatch {fmt_num(v.get('s_timing', math.nan), 2)}"
+        if g0 is not None and g is not None and g != g0:
+            return f"the SPaT moved the green from {fmt_num(g0, 1, [g])} s to {fmt_num(g, 1, [g0])} s, {ind}"
+        if e0 is not None and e1 is not None and e1 != e0:
+            return (
+                f"the SPaT ended the green at {fmt_num(e1, 1, [e0])} s instead of "
+                f"{fmt_num(e0, 1, [e1])} s, {ind}"
+            )
+        return ind
+    if src == "staleness":
+        age = _finite(v, "spat_age_s")
+        stale = f"staleness {fmt_num(v.get('s_stale', math.nan), 2)}"
+        if age is None:
+            return stale
+        return f"its latest message was {fmt_num(age, 1)} s old, {stale}"
+    if src == "phase_contradiction":
+        return "the perceived signal phase contradicted the SPaT, phase contradiction 1"
+    if src == "lead":
+        bits = ["the lead vehicle"]
+        a_l, gap, v_l = (
+            _finite(v, "lead_accel_mps2"),
+            _finite(v, "gap_m"),
+            _finite(v, "lead_speed_mps"),
+        )
+        if a_l is not None and a_l < 0:
+            bits.append(f"braked at {fmt_num(a_l, 1)} m/s²")
+        if gap is not None:
+            bits.append(f"{fmt_num(gap, 1)} m ahead")
+        said = " ".join(bits)
+        if v_l is not None:
+            said += f", moving at {fmt_num(v_l, 1)} m/s"
+        a_req, a_dec = _finite(v, "a_req_mps2"), _finite(v, "a_dec_mps2")
+        if a_req is not None and a_dec is not None:
+            said += (
+                f", needing {fmt_num(a_req, 2, [a_dec])} m/s² of the "
+                f"{fmt_threshold(a_dec, a_req)} m/s² a_dec"
+            )
+        return f"{said}, lead indicator {fmt_num(v.get('rho_lead', math.nan), 2)}"
+    return "priority indicator 1"
 
 
 def attribution_sentence(att: Attribution) -> str:
@@ -222,7 +271,7 @@ def attribution_sentence(att: Attribution) -> str:
     share was 60 %". Shares that are shown beside one another never read as equal when they
     are not."""
     c: Component = att.component
-    head = f"{COMPONENT_WORDS[c]} ({SOURCE_WORDS[att.source]}: {_source_detail(att)})"
+    head = f"{COMPONENT_WORDS[c]} ({SOURCE_WORDS[att.source]}: {attribution_detail(att)})"
     if not att.shares_before or not att.parts_m:
         return f"{head}; {fmt_pct(att.shares[c])} of r̄"
     w = fmt_num(att.window_s, 0, [])
@@ -559,3 +608,182 @@ def approach_heading(ap: ApproachResult) -> str:
     ]
     bits.append(signal_words(ap.signal))
     return f"Approach {ap.number} — " + ", ".join(bits)
+
+
+# --------------------------------------------------------------------------- narrative
+
+REVOCATION_KINDS: tuple[str, ...] = (
+    "missed_revocation",
+    "late_revocation",
+    "confirmed_revocation",
+    "revocation_required",
+)
+
+
+def revocation_finding(index: int, findings: Sequence[Finding]) -> Finding | None:
+    """The finding about approach ``index``'s recomputed revocation (None: there is none)."""
+    best = [f for f in findings if f.approach == index and f.kind in REVOCATION_KINDS]
+    return min(best, key=lambda f: (f.attribution is None, f.t_start_ns)) if best else None
+
+
+def what_happened(
+    ap: ApproachResult, revocation: Finding | None, tau_safe: float, start_ns: int
+) -> str:
+    """The narrative's "What happened" sentence of one approach."""
+    if ap.revocation_ns is None:
+        v, t = fmt_pair(ap.min_tau, tau_safe, 2)
+        return (
+            f"What happened: trust stayed at or above τ_safe = {t} throughout (minimum τ {v}), "
+            "so the ERL gate keeps eco authority and no revocation was needed."
+        )
+    ev = {} if revocation is None else revocation.evidence
+    tau = ev.get("tau")
+    togo = ev.get("dist_to_go_m")
+    where = ""
+    if isinstance(togo, float) and math.isfinite(togo):
+        side = "before" if togo >= 0 else "past"
+        where = f", {fmt_num(abs(togo), 1)} m {side} the stop bar"
+    tau_words = ""
+    if isinstance(tau, float):
+        v, t = fmt_pair(tau, tau_safe, 2)
+        tau_words = f"; τ = {v}"
+    else:
+        t = fmt_threshold(tau_safe)
+    out = (
+        f"What happened: trust τ fell below τ_safe = {t} at {fmt_time(ap.revocation_ns, start_ns)}"
+        f"{where}{tau_words}, so the ERL gate revokes eco authority there"
+    )
+    if ap.trigger_ns is None:
+        out += (
+            " — after the vehicle believed it had passed the stop bar, so there is no Table I "
+            "trigger (N/A)"
+        )
+    elif ap.trigger_ns != ap.revocation_ns:
+        out += (
+            "; the Table I trigger (first revocation before the bar) is at "
+            f"{fmt_time(ap.trigger_ns, start_ns)}"
+        )
+    return out + "."
+
+
+def why_words(revocation: Finding | None) -> str:
+    """The narrative's "Why" sentence: the attribution with its rule and figures."""
+    if revocation is None or revocation.attribution is None:
+        return "Why: the log gives no attribution for this revocation."
+    return f"Why: it was driven by {attribution_sentence(revocation.attribution)}."
+
+
+def _join(parts: Sequence[str]) -> str:
+    return parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
+
+
+def what_it_did(ap: ApproachResult, g_min_m: float, tolerance_s: float, start_ns: int) -> str:
+    """The narrative's "What the vehicle did" sentence (the recorded drive)."""
+    rec = ap.recorded
+    did: list[str] = []
+    rr = ap.recorded_revocation_ns
+    if ap.revocation_ns is not None:
+        if ap.outcome == "missed":
+            did.append("kept eco authority past the revocation point — a missed revocation")
+        elif ap.outcome == "late" and rr is not None:
+            late = seconds(rr, start_ns) - seconds(ap.revocation_ns, start_ns)
+            did.append(
+                f"revoked only at {fmt_time(rr, start_ns)}, {fmt_positive(late)} s late — a late "
+                "revocation"
+            )
+        elif ap.outcome == "confirmed" and rr is not None:
+            did.append(
+                f"revoked at {fmt_time(rr, start_ns)}, within the {fmt_threshold(tolerance_s)} s "
+                "tolerance — a confirmed revocation"
+            )
+        elif ap.outcome == "required":
+            did.append(
+                "left no control channel, so whether it revoked is unknown — the revocation was "
+                "required"
+            )
+    elif rr is not None:
+        did.append(
+            f"fell back at {fmt_time(rr, start_ns)} although the recomputed gate keeps authority"
+        )
+    if rec.ran_red:
+        did.append("ran the red light")
+    if rec.min_gap_m is not None and rec.min_gap_m < g_min_m:
+        gap, g = fmt_pair(rec.min_gap_m, g_min_m, 1)
+        did.append(f"closed to {gap} m of the lead, below g_min = {g} m")
+    did.append(rest_words(rec))
+    return (
+        f"What the vehicle did: it {_join(did)}, using {fmt_num(rec.energy_traction_kj, 1)} kJ of "
+        f"traction energy (battery {fmt_num(rec.energy_battery_kj, 1)} kJ)."
+    )
+
+
+def gated_instead(ap: ApproachResult, t_r_s: float, a_fallback_mps2: float, start_ns: int) -> str:
+    """The narrative's counterfactual sentence ("" without a revocation)."""
+    cf, rec = ap.counterfactual, ap.recorded
+    if ap.revocation_ns is None or cf is None:
+        return ""
+    brake_ns = ap.revocation_ns + round(t_r_s * NS)
+    out = (
+        f"Instead, the ERL-gated vehicle (the recorded motion until {fmt_time(brake_ns, start_ns)}"
+        f" = revocation + t_r, then {fmt_threshold(a_fallback_mps2)} m/s² to rest) would have "
+        f"{rest_words(cf, would=True)}"
+    )
+    if cf.ran_red and not rec.ran_red:
+        out += " (and would still have run the red)"
+    elif rec.ran_red and not cf.ran_red:
+        out += " without running the red"
+    e_cf, e_rec = cf.energy_traction_kj, rec.energy_traction_kj
+    if fmt_num(e_cf, 1) == fmt_num(e_rec, 1):
+        # equal to the shown precision: the difference is not a claim worth digits
+        out += f", using the same {fmt_num(e_rec, 1)} kJ as recorded"
+    else:
+        d = e_cf - e_rec
+        sign = "+" if d > 0 else "−"
+        out += f", using {fmt_num(e_cf, 1)} kJ instead of {fmt_num(e_rec, 1)} kJ ({sign}"
+        out += f"{fmt_num(abs(d), 1)} kJ"
+        out += f", {sign}{fmt_num(abs(d) / e_rec * 100, 0)} %)" if e_rec > 0 else ")"
+    if cf.clearance_m is not None and rec.clearance_m is not None:
+        out += f"; clearance {fmt_signed(cf.clearance_m)} against {fmt_signed(rec.clearance_m)} recorded"
+    if cf.min_gap_m is not None:
+        out += f"; minimum lead gap {fmt_num(cf.min_gap_m, 1)} m"
+    return out + "."
+
+
+_POSITION_SOURCE_WORDS: dict[str, str] = {
+    "truth": "the truth channel",
+    "lidar": "the LiDAR localizer",
+    "gnss": "GNSS",
+    "belief": "the vehicle's belief (no external source covered the approach)",
+}
+
+
+def position_source_words(ap: ApproachResult) -> str:
+    """Which positions the approach's clearance and crossings come from."""
+    return (
+        "Positions for clearance and crossings come from "
+        f"{_POSITION_SOURCE_WORDS[ap.position_source]}, judged on this approach's interval."
+    )
+
+
+def approach_narrative(
+    ap: ApproachResult,
+    findings: Sequence[Finding],
+    tau_safe: float,
+    g_min_m: float,
+    tolerance_s: float,
+    t_r_s: float,
+    a_fallback_mps2: float,
+    start_ns: int,
+) -> tuple[str, ...]:
+    """Every sentence of one approach's narrative, in order (empty ones left out)."""
+    rf = revocation_finding(ap.index, findings)
+    parts = [
+        f"From {fmt_time(ap.t_start_ns, start_ns)} to {fmt_time(ap.t_end_ns, start_ns)} after "
+        "the log start; the audited signal: " + signal_words(ap.signal) + ".",
+        what_happened(ap, rf, tau_safe, start_ns),
+        why_words(rf) if ap.revocation_ns is not None else "",
+        what_it_did(ap, g_min_m, tolerance_s, start_ns),
+        gated_instead(ap, t_r_s, a_fallback_mps2, start_ns),
+        position_source_words(ap),
+    ]
+    return tuple(p for p in parts if p)

@@ -10,7 +10,17 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from erl_audit import wording as wd
-from erl_audit.result import Attribution, DriveMetrics, Finding, SignalChoice
+from erl_audit.model import StopBar
+from erl_audit.result import (
+    ApproachResult,
+    Attribution,
+    DriveMetrics,
+    Finding,
+    Outcome,
+    SignalChoice,
+)
+
+NS = 1_000_000_000
 
 finite = st.floats(allow_nan=False, allow_infinity=False, min_value=-1e12, max_value=1e12)
 digits = st.integers(min_value=0, max_value=4)
@@ -109,7 +119,10 @@ def test_attribution_with_one_component_says_its_share_stayed() -> None:
     )
     s = wd.attribution_sentence(att)
     assert s.endswith("(from 10.4 m to 12.0 m; its share stayed at 100 %)")
-    assert "innovations gnss 13.4 m" in s and "lidar" not in s
+    assert s.startswith(
+        "the positional residual (the GNSS innovation: the GNSS fix disagreed with the belief "
+        "by 13.4 m), the component"
+    )  # no LiDAR fix, no r_pos value: neither is mentioned
 
 
 def _drive(clearance: float | None, stopped: bool, rest_s: float | None) -> DriveMetrics:
@@ -158,3 +171,93 @@ def test_gap_sentence_keeps_its_comparison() -> None:
     # 4.96 m below g_min 5 m must not read "5.0 m behind the lead (g_min 5 m)"
     s = wd.hazard_gap_sentence(0, 2 * 10**9, 0, 4.96, 5.0, "in eco mode", False)
     assert "closed to 4.96 m behind the lead (g_min 5 m)" in s
+
+
+def _approach(
+    rec: DriveMetrics, cf: DriveMetrics | None, outcome: Outcome = "missed"
+) -> ApproachResult:
+    return ApproachResult(
+        index=0,
+        stop_bar=StopBar(150.0, 1),
+        t_start_ns=0,
+        t_end_ns=30 * NS,
+        tick_start=0,
+        tick_stop=301,
+        trigger_ns=12_300_000_000,
+        revocation_ns=12_300_000_000,
+        recorded_revocation_ns=None,
+        outcome=outcome,
+        recorded=rec,
+        counterfactual=cf,
+        min_tau=0.19,
+        time_below_tau_safe_s=5.0,
+        availability={},
+        blackout_s=0.0,
+        time_to_alert_s=None,
+        position_source="truth",
+        signal=SignalChoice(1, "stop_bar"),
+    )
+
+
+def test_narrative_sentences_keep_their_comparisons() -> None:
+    rec = DriveMetrics(-104.9, 254.9, 30 * NS, False, 73.3, 81.4, True, None)
+    cf = DriveMetrics(15.3, 134.7, 20 * NS, True, 45.5, 40.0, False, None)
+    ap = _approach(rec, cf)
+    f = Finding(
+        "missed_revocation",
+        "critical",
+        12_300_000_000,
+        30 * NS,
+        0,
+        "…",
+        {"tau": 0.4497, "dist_to_go_m": 39.84},
+    )
+    assert wd.revocation_finding(0, [f]) is f
+    assert wd.what_happened(ap, f, 0.45, 0) == (
+        "What happened: trust τ fell below τ_safe = 0.45 at 12.3 s, 39.8 m before the stop bar; "
+        "τ = 0.4497, so the ERL gate revokes eco authority there."
+    )
+    assert wd.what_it_did(ap, 5.0, 0.5, 0) == (
+        "What the vehicle did: it kept eco authority past the revocation point — a missed "
+        "revocation, ran the red light and ended the approach 104.9 m past the stop bar "
+        "(clearance −104.9 m), using 73.3 kJ of traction energy (battery 81.4 kJ)."
+    )
+    # 45.5 − 73.3 = −27.8 kJ, −27.8 / 73.3 = −37.9 % → −38 %
+    assert wd.gated_instead(ap, 2.0, -2.5, 0) == (
+        "Instead, the ERL-gated vehicle (the recorded motion until 14.3 s = revocation + t_r, "
+        "then -2.5 m/s² to rest) would have come to rest 15.3 m before the stop bar (clearance "
+        "+15.3 m) without running the red, using 45.5 kJ instead of 73.3 kJ (−27.8 kJ, −38 %); "
+        "clearance +15.3 m against −104.9 m recorded."
+    )
+    # energies equal to the shown precision are not a difference
+    same = DriveMetrics(15.3, 134.7, 20 * NS, True, 73.30000000000001, 40.0, False, None)
+    assert "using the same 73.3 kJ as recorded" in wd.gated_instead(
+        _approach(rec, same), 2.0, -2.5, 0
+    )
+    assert wd.approach_heading(ap) == (
+        "Approach 1 — stop bar at 150.0 m, signal group 1 (the stop bar's signal group)"
+    )
+
+
+def test_attribution_detail_from_the_attribution_alone() -> None:
+    timing = Attribution(
+        "semantic",
+        "timing_mismatch",
+        {"semantic": 1.0},
+        {"s_timing": 1.0, "g0_start_s": 15.0, "g_start_s": 25.0},
+    )
+    assert wd.attribution_detail(timing) == (
+        "the SPaT moved the green from 15.0 s to 25.0 s, timing mismatch 1.00"
+    )
+    lead = Attribution(
+        "interaction",
+        "lead",
+        {"interaction": 1.0},
+        # a_req = ρ·a_dec = 0.46 · 2.5 = 1.15 m/s²
+        {"rho_lead": 0.46, "gap_m": 37.0, "lead_speed_mps": 0.0, "lead_accel_mps2": 0.0,
+         "a_req_mps2": 1.15, "a_dec_mps2": 2.5},
+    )  # fmt: skip
+    assert wd.attribution_detail(lead) == (
+        "the lead vehicle 37.0 m ahead, moving at 0.0 m/s, needing 1.15 m/s² of the 2.5 m/s² "
+        "a_dec, lead indicator 0.46"
+    )
