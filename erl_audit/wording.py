@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping, Sequence
-from decimal import ROUND_HALF_UP, Decimal
+from decimal import ROUND_HALF_UP, Context, Decimal
 from typing import Any, Literal
 
 from erl_audit.result import (
@@ -36,13 +36,17 @@ NS = 1_000_000_000
 MAX_DECIMALS = 15
 
 Relation = Literal["<", "<=", ">", ">=", "=="]
+#: enough digits for any float at MAX_DECIMALS (1.8e308 has 309 integer digits)
+_DECIMAL = Context(prec=400)
 
 # --------------------------------------------------------------------------- numbers
 
 
 def _round(v: float, decimals: int) -> str:
     """``v`` with ``decimals`` decimals, rounded half away from zero on its shortest repr."""
-    q = Decimal(repr(float(v))).quantize(Decimal(1).scaleb(-decimals), rounding=ROUND_HALF_UP)
+    q = Decimal(repr(float(v))).quantize(
+        Decimal(1).scaleb(-decimals), rounding=ROUND_HALF_UP, context=_DECIMAL
+    )
     s = f"{q:f}"
     return "0" + s[2:] if s.startswith("-0") and Decimal(s) == 0 else s
 
@@ -584,6 +588,18 @@ def configuration_sentence(kappa: float, ln_1_over_tau_safe: float) -> str:
         "sensing alone never revokes eco authority, and after a long drift the penalty can even "
         "raise trust."
     )
+
+
+def verdict_line(verdict: str, findings: Sequence[Finding]) -> str:
+    """The verdict box's sentence, naming what decided it: "FAIL: 2 critical findings
+    (missed_revocation, recorded_hazard)"; PASS says nothing above minor was found."""
+    if verdict == "PASS":
+        return "PASS: no major or critical finding."
+    sev = "critical" if verdict == "FAIL" else "major"
+    hits = [f for f in findings if f.severity == sev]
+    kinds = ", ".join(dict.fromkeys(f.kind for f in hits))
+    n = len(hits)
+    return f"{verdict}: {n} {sev} finding{'s' if n != 1 else ''} ({kinds})."
 
 
 def finding_event_text(f: Finding) -> str:

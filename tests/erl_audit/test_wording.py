@@ -22,7 +22,9 @@ from erl_audit.result import (
 
 NS = 1_000_000_000
 
-finite = st.floats(allow_nan=False, allow_infinity=False, min_value=-1e12, max_value=1e12)
+finite = st.floats(allow_nan=False, allow_infinity=False)
+#: values near the thresholds people read (τ, metres, seconds)
+near = st.floats(min_value=-1e3, max_value=1e3, allow_nan=False)
 digits = st.integers(min_value=0, max_value=4)
 
 
@@ -52,6 +54,19 @@ def test_a_value_orders_against_every_reference(v: float, refs: list[float], d: 
         shown_r = float(wd.fmt_num(r, dec))  # each reference at the value's precision
         assert (shown > shown_r) == (v > r)
         assert (shown < shown_r) == (v < r)
+
+
+@given(near, st.floats(min_value=-0.01, max_value=0.01), digits)
+def test_values_close_to_their_threshold(t: float, eps: float, d: int) -> None:
+    v = t + eps  # within rounding distance: the case that used to contradict
+    sv, stv = wd.fmt_pair(v, t, d)
+    assert (float(sv) < float(stv)) == (v < t)
+    assert (float(sv) > float(stv)) == (v > t)
+
+
+def test_huge_and_tiny_values_are_shown_exactly_enough() -> None:
+    assert float(wd.fmt_num(1e300, 2, [1e300 * (1 + 1e-15)])) == 1e300
+    assert float(wd.fmt_num(1e-300, 2, [0.0])) > 0.0
 
 
 def test_tau_just_below_tau_safe_shows_enough_digits() -> None:
@@ -158,6 +173,20 @@ def test_one_numbering_of_approaches() -> None:
     assert wd.approach_label(-1) == "whole log"
     f = Finding("recorded_hazard", "critical", 0, 1, 0, "It crossed.")
     assert wd.finding_event_text(f) == "[critical] recorded_hazard (approach 1): It crossed."
+
+
+def test_verdict_line_names_what_decided_it() -> None:
+    fs = [
+        Finding("recorded_hazard", "critical", 0, 1, 0, "a"),
+        Finding("missed_revocation", "critical", 0, 1, 0, "b"),
+        Finding("recorded_hazard", "critical", 2, 3, 0, "c"),
+        Finding("bound_violation", "major", 0, 1, 0, "d"),
+    ]
+    assert wd.verdict_line("FAIL", fs) == (
+        "FAIL: 3 critical findings (recorded_hazard, missed_revocation)."
+    )
+    assert wd.verdict_line("REVIEW", fs[3:]) == "REVIEW: 1 major finding (bound_violation)."
+    assert wd.verdict_line("PASS", []) == "PASS: no major or critical finding."
 
 
 def test_signal_words() -> None:
