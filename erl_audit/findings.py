@@ -47,11 +47,12 @@ ATTRIBUTION_WINDOW_S = 3.0
 #: a position error must exceed the trust bound by this much to count (no float noise)
 BOUND_TOLERANCE_M = 0.01
 
+_REQUIRED_KINDS: tuple[FindingKind, ...] = ("revocation_required", "missed_revocation")
 #: the one severity table (DESIGN §5): (kind, condition, severity, when), printed in the README
-SEVERITY_TABLE: tuple[tuple[str, str, Severity, str], ...] = (
+SEVERITY_TABLE: tuple[tuple[FindingKind, str, Severity, str], ...] = (
     *(
         row
-        for kind in ("revocation_required", "missed_revocation")
+        for kind in _REQUIRED_KINDS
         for row in (
             (
                 kind,
@@ -100,10 +101,10 @@ SEVERITY_TABLE: tuple[tuple[str, str, Severity, str], ...] = (
     ("data_quality", "note", "info", "the reader rates it info"),
     ("configuration", "always", "minor", "κ < ln(1/τ_safe): a blackout never revokes"),
 )
-_SEVERITY: dict[tuple[str, str], Severity] = {(k, c): s for k, c, s, _ in SEVERITY_TABLE}
+_SEVERITY: dict[tuple[FindingKind, str], Severity] = {(k, c): s for k, c, s, _ in SEVERITY_TABLE}
 
 
-def severity(kind: str, condition: str = "always") -> Severity:
+def severity(kind: FindingKind, condition: str = "always") -> Severity:
     """The severity of a finding of ``kind`` under ``condition`` (:data:`SEVERITY_TABLE`)."""
     return _SEVERITY[(kind, condition)]
 
