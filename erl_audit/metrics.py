@@ -296,12 +296,10 @@ def approach_results(log: DriveLog, c: Computed, config: AuditConfig) -> tuple[A
             if recorded_rev is not None and revocation_ns is not None
             else None
         )
-        d = {name: tl.f(f"delta_{name}_m")[a:b] for name in c.sensors}
-        avail = {name: float(np.mean(np.isfinite(v))) if len(v) else 0.0 for name, v in d.items()}
-        if d:
-            blackout = ~np.any(np.stack([np.isfinite(v) for v in d.values()]), axis=0)
-        else:
-            blackout = np.ones(b - a, dtype=bool)
+        mask = {name: v[a:b] for name, v in c.available.items()}
+        avail = {name: float(np.mean(v)) if len(v) else 0.0 for name, v in mask.items()}
+        pos = [mask[name] for name in c.sensors]  # the external position sensors
+        blackout = ~np.any(np.stack(pos), axis=0) if pos else np.ones(b - a, dtype=bool)
         tau = tl.f("tau")[a:b]
         out.append(
             ApproachResult(

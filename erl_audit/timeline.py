@@ -63,6 +63,8 @@ class Computed:
     sensors: dict[str, m.SensorTrack]
     #: every sensor's availability window as used (gnss, lidar, lead), in channel order
     availability: dict[str, SensorAvailability]
+    #: per tick, whether each of those sensors was available (the one mask everything reads)
+    available: dict[str, npt.NDArray[np.bool_]]
     semantic_available: bool
     #: where the log ends (never before its last tick): no finding runs past it
     end_ns: int
@@ -293,16 +295,16 @@ def compute(log: DriveLog, config: AuditConfig) -> Computed:
         s_true_m=s_true,
         error_m=err,
     )
-    availability = {
-        name: SensorAvailability(
-            name, tr.max_age_ns, tr.max_age_rule, float(np.mean(np.isfinite(tr.delta_ticks)))
-        )
-        for name, tr in sensors.items()
-    }
+    available = {name: np.isfinite(tr.delta_ticks) for name, tr in sensors.items()}
     if ls.max_age_ns is not None:
-        availability["lead"] = SensorAvailability(
-            "lead", ls.max_age_ns, ls.max_age_rule, float(np.mean(ls.available))
-        )
+        available["lead"] = ls.available
+    rules = {name: (tr.max_age_ns, tr.max_age_rule) for name, tr in sensors.items()}
+    if ls.max_age_ns is not None:
+        rules["lead"] = (ls.max_age_ns, ls.max_age_rule)
+    availability = {
+        name: SensorAvailability(name, age, rule, float(np.mean(available[name])))
+        for name, (age, rule) in rules.items()
+    }
     return Computed(
         timeline=Table(cols),
         belief=belief,
@@ -310,6 +312,7 @@ def compute(log: DriveLog, config: AuditConfig) -> Computed:
         pre=pre,
         sensors=sensors,
         availability=availability,
+        available=available,
         end_ns=max(log.end_ns, int(ticks[-1])),
         semantic_available=spat is not None,
         alignment=alignment,

@@ -57,6 +57,9 @@ def test_configured_max_age_and_its_availability() -> None:
     # ticks k = 0 … 100 (0.1 s); the latest 1 Hz sample is (k mod 10)·0.1 s old, available
     # while younger than 0.5 s: k mod 10 ∈ {0, …, 4}, 10·5 + 1 (k = 100) = 51 of 101 ticks
     assert lead.available_fraction == pytest.approx(51 / 101)
+    # the approach's availability reads the same mask (one approach over the whole log)
+    assert res.approaches[0].availability["lead"] == pytest.approx(51 / 101)
+    assert res.approaches[0].availability["gnss"] == 1.0
 
 
 def test_approach_number_signal_and_counts() -> None:
