@@ -4,6 +4,9 @@ figures — on constructed logs whose values are set by hand."""
 
 from __future__ import annotations
 
+import re
+from collections.abc import Iterable
+
 import numpy as np
 import numpy.typing as npt
 import pytest
@@ -11,7 +14,7 @@ import pytest
 from erl_audit.config import AuditConfig
 from erl_audit.engine import audit
 from erl_audit.model import DriveLog
-from erl_audit.result import INTEGRITY_CLASSES
+from erl_audit.result import INTEGRITY_CLASSES, Finding
 from tests.erl_audit.conftest import NS, T0, lead_table, make_log, secs, times
 
 CFG = AuditConfig()
@@ -137,3 +140,67 @@ def test_attribution_carries_the_figures_of_its_rule() -> None:
     assert "rose most over the 3 s before (from 0.0 m to 12.3 m; its share from 0 % to 100 %)" in (
         f.sentence
     )
+
+
+#: sentence patterns whose two numbers support a comparison: (regex, relation of the groups)
+_COMPARISONS: tuple[tuple[str, str], ...] = (
+    (r"Trust fell to (-?[\d.]+) \(< τ_safe (-?[\d.]+)\)", "<"),
+    (r"closed to (-?[\d.]+) m behind the lead \(g_min (-?[\d.]+) m\)", "<"),
+    (r"trust (-?[\d.]+) was below the Theorem 1 threshold τ_adm up to (-?[\d.]+)", "<"),
+    (r"at or above τ_safe (-?[\d.]+) \(min (-?[\d.]+)\)", "<="),
+    (r"by up to (-?[\d.]+) m", ">0"),
+)
+
+
+def sentence_comparisons(sentence: str) -> list[tuple[float, float, str]]:
+    """Every (shown a, shown b, relation) a sentence states."""
+    out = []
+    for pat, rel in _COMPARISONS:
+        for m_ in re.finditer(pat, sentence):
+            if rel == ">0":
+                out.append((float(m_.group(1)), 0.0, ">"))
+            else:
+                out.append((float(m_.group(1)), float(m_.group(2)), rel))
+    return out
+
+
+def assert_sentences_agree(findings: Iterable[Finding]) -> int:
+    n = 0
+    for f in findings:
+        for a, b, rel in sentence_comparisons(f.sentence):
+            n += 1
+            ok = {"<": a < b, "<=": a <= b, ">": a > b}[rel]
+            assert ok, f"{a} {rel} {b} shown false in: {f.sentence}"
+    return n
+
+
+def test_shown_numbers_support_their_comparisons_on_constructed_logs() -> None:
+    checked = 0
+    for log in (_truth_log(), _red_log(8.0)):
+        checked += assert_sentences_agree(audit(log, CFG).findings)
+    # τ just below τ_safe: LiDAR 11.99 m off from the first tick, so r̄ = r = 11.99 m (the
+    # EMA starts at r_0) > AL 11.978 m and τ = exp(−11.99/15) = 0.44963: at three decimals
+    # "0.450", which would contradict "< 0.45"; four decimals are shown
+    log = make_log(
+        duration_s=40,
+        speed=10.0,
+        belief=lambda x: 10 * x,
+        lidar=lambda x: 10 * x + 11.99,
+    )
+    res = audit(log, CFG)
+    checked += assert_sentences_agree(res.findings)
+    rev = [f for f in res.findings if f.kind == "revocation_required"]
+    assert rev and rev[0].sentence.startswith("Trust fell to 0.4496 (< τ_safe 0.45) at t = 0.0 s")
+    assert checked >= 3
+
+
+@pytest.mark.slow
+def test_shown_numbers_support_their_comparisons_on_the_sample_logs() -> None:
+    from pathlib import Path
+
+    from readers import open_log
+
+    logs = sorted((Path(__file__).resolve().parents[2] / "sample_logs").glob("S*.mcap"))
+    assert len(logs) == 20
+    checked = sum(assert_sentences_agree(audit(open_log(p), CFG).findings) for p in logs)
+    assert checked > 20
