@@ -24,7 +24,16 @@ from erl_audit.errors import InputError
 from erl_audit.evidence import evidence_from_table, evidence_table
 from erl_audit.model import StopBar, Table
 from erl_audit.output import audit_json, timeline_table
-from erl_audit.result import ApproachResult, Attribution, AuditResult, DriveMetrics, Finding
+from erl_audit.result import (
+    ApproachResult,
+    Attribution,
+    AuditResult,
+    DriveMetrics,
+    Finding,
+    SensorAvailability,
+    SignalChoice,
+    Stop,
+)
 
 #: the files an audit folder must hold to be loaded
 ARTIFACTS = ("audit.json", "timeline.parquet", "evidence.parquet")
@@ -50,7 +59,10 @@ def _build(cls: type[T], d: dict[str, Any], **override: Any) -> T:
 
 
 def _drive(d: dict[str, Any] | None) -> DriveMetrics | None:
-    return None if d is None else _build(DriveMetrics, d)
+    if d is None:
+        return None
+    stops = tuple(_build(Stop, s) for s in d.get("stops") or ())
+    return _build(DriveMetrics, d, stops=stops)
 
 
 def _approach(d: dict[str, Any]) -> ApproachResult:
@@ -59,6 +71,7 @@ def _approach(d: dict[str, Any]) -> ApproachResult:
         ApproachResult,
         d,
         stop_bar=None if bar is None else StopBar(**bar),
+        signal=SignalChoice(**d["signal"]) if "signal" in d else SignalChoice(None, "no_spat"),
         tick_start=int(d["ticks"][0]),
         tick_stop=int(d["ticks"][1]),
         recorded=_drive(d["recorded"]),
@@ -76,6 +89,10 @@ def _finding(d: dict[str, Any]) -> Finding:
             source=att["source"],
             shares={k: _nan(v) for k, v in att["shares"].items()},
             values={k: _nan(v) if v is None else v for k, v in att["values"].items()},
+            shares_before={k: _nan(v) for k, v in (att.get("shares_before") or {}).items()},
+            parts_before_m={k: _nan(v) for k, v in (att.get("parts_before_m") or {}).items()},
+            parts_m={k: _nan(v) for k, v in (att.get("parts_m") or {}).items()},
+            window_s=float(att.get("window_s") or 0.0),
         )
     spans = tuple((int(a), int(b)) for a, b in d.get("intervals_ns") or ())
     whole = ((int(d["t_start_ns"]), int(d["t_end_ns"])),)
@@ -109,6 +126,16 @@ def result_from(doc: dict[str, Any], timeline: pa.Table, evidence: pa.Table) -> 
         evidence=evidence_from_table(evidence),
         semantic_available=bool(doc["semantic_available"]),
         notes=tuple(doc["notes"]),
+        sensors={
+            name: SensorAvailability(
+                name=name,
+                max_age_ns=int(v["max_age_ns"]),
+                rule=v["max_age_rule"],
+                available_fraction=_nan(v["available_fraction"]),
+            )
+            for name, v in (doc.get("sensors") or {}).items()
+        },
+        integrity_ticks={k: int(v) for k, v in (doc.get("integrity_ticks") or {}).items()},
     )
 
 

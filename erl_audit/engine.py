@@ -13,8 +13,8 @@ import numpy as np
 
 from erl_audit import __version__
 from erl_audit.config import SPEC_VERSION, AuditConfig
-from erl_audit.evidence import build_evidence, effective_max_age_s
-from erl_audit.findings import build_findings, verdict_of
+from erl_audit.evidence import build_evidence
+from erl_audit.findings import build_findings, integrity_ticks, verdict_of
 from erl_audit.metrics import approach_results
 from erl_audit.model import DriveLog
 from erl_audit.result import AUTH_FALLBACK, AuditResult
@@ -26,9 +26,9 @@ def recomputed_revocation_ns(log: DriveLog, config: AuditConfig | None = None) -
     authority (before or after the stop bar), or None (also when there is no approach)."""
     cfg = config or AuditConfig()
     c = compute(log, cfg)
-    if not c.bounds:
+    if not c.approaches:
         return None
-    a, b = c.bounds[0]
+    a, b = c.approaches[0].bounds
     auth = c.timeline["authority"][a:b]
     hit = np.nonzero(auth == AUTH_FALLBACK)[0]
     return int(c.timeline.t_ns[a + int(hit[0])]) if len(hit) else None
@@ -69,9 +69,17 @@ def audit(log: DriveLog, config: AuditConfig | None = None) -> AuditResult:
         "config": cfg.to_dict(),
         "extra": {k: v for k, v in log.meta.extra.items()},
     }
-    max_age = effective_max_age_s(log, cfg)
-    max_age.update({k: t.max_age_ns / 1e9 for k, t in c.sensors.items()})
-    evidence = build_evidence(log, cfg, c.timeline.t_ns, c.groups, max_age)
+    # the availability windows and masks are the monitor's (one derivation: Computed)
+    max_age = {k: a.max_age_ns / 1e9 for k, a in c.availability.items()}
+    max_age["spat"] = cfg.stale_after_s
+    evidence = build_evidence(
+        log,
+        cfg,
+        c.timeline.t_ns,
+        [a.signal.group for a in c.approaches],
+        max_age,
+        lead_available=c.available.get("lead"),
+    )
     return AuditResult(
         config=cfg,
         timeline=c.timeline,
@@ -82,4 +90,6 @@ def audit(log: DriveLog, config: AuditConfig | None = None) -> AuditResult:
         evidence=evidence,
         semantic_available=c.semantic_available,
         notes=tuple(notes),
+        sensors=dict(c.availability),
+        integrity_ticks=integrity_ticks(c, cfg),
     )

@@ -173,6 +173,7 @@ def build_evidence(
     ticks: npt.NDArray[np.int64],
     signal_groups: Sequence[int | None] = (),
     max_age_s: Mapping[str, float] | None = None,
+    lead_available: npt.NDArray[np.bool_] | None = None,
 ) -> Evidence:
     """The evidence of an audit of ``log`` at ``ticks`` whose approaches audited
     ``signal_groups``; ``max_age_s`` are the monitor's effective availability windows
@@ -193,7 +194,11 @@ def build_evidence(
     ages = dict(max_age_s) if max_age_s is not None else effective_max_age_s(log, config)
     lead = log.get("lead")
     if lead is not None:
-        avail = m.lead_state(lead, ticks, config).available
+        avail = (
+            lead_available
+            if lead_available is not None
+            else m.lead_state(lead, ticks, config).available
+        )
         parts.append(("lead_available", Table({"t_ns": ticks, "active": avail}), ("active",)))
         columns["lead_available"] = ("active",)
     spat = log.get("spat")
@@ -234,8 +239,9 @@ def build_evidence(
 
 
 def effective_max_age_s(log: DriveLog, config: AuditConfig) -> dict[str, float]:
-    """The availability window of each input the monitor used, in seconds: the configured
-    value, or for 0 (auto) the monitor's rule over the channel's sample times."""
+    """The availability window of each input, in seconds, by the monitor's one rule
+    (:func:`erl_audit.monitor.effective_max_age`); the audit passes the windows its monitor
+    used instead, this serves evidence built without an audit (tests, benchmarks)."""
     out: dict[str, float] = {}
     cfg = {
         "gnss": config.max_age_gnss_s,
@@ -246,7 +252,7 @@ def effective_max_age_s(log: DriveLog, config: AuditConfig) -> dict[str, float]:
         table = log.get(name)
         if table is None:
             continue
-        out[name] = value if value > 0 else m.auto_max_age_ns(table.t_ns) / 1e9
+        out[name] = m.effective_max_age(value, table.t_ns)[0] / 1e9
     out["spat"] = config.stale_after_s
     return out
 

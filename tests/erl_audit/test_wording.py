@@ -1,0 +1,292 @@
+"""The wording engine (erl_audit/wording.py): the number formatter's rule of DESIGN §5 (a
+shown number never contradicts the comparison it supports) and the sentences, on values
+chosen by hand."""
+
+from __future__ import annotations
+
+import math
+
+from hypothesis import given
+from hypothesis import strategies as st
+
+from erl_audit import wording as wd
+from erl_audit.model import StopBar
+from erl_audit.result import (
+    ApproachResult,
+    Attribution,
+    DriveMetrics,
+    Finding,
+    Outcome,
+    SignalChoice,
+)
+
+NS = 1_000_000_000
+
+finite = st.floats(allow_nan=False, allow_infinity=False)
+#: values near the thresholds people read (τ, metres, seconds)
+near = st.floats(min_value=-1e3, max_value=1e3, allow_nan=False)
+digits = st.integers(min_value=0, max_value=4)
+
+
+@given(finite, finite, digits)
+def test_shown_pair_orders_as_the_values_do(v: float, t: float, d: int) -> None:
+    sv, stv = wd.fmt_pair(v, t, d)
+    pv, pt = float(sv), float(stv)
+    if v < t:
+        assert pv < pt
+    elif v > t:
+        assert pv > pt
+    else:
+        assert pv == pt
+    # ≤ and ≥ follow from the strict cases and equality
+    assert (pv <= pt) == (v <= t)
+    assert (pv >= pt) == (v >= t)
+
+
+@given(finite, st.lists(finite, min_size=1, max_size=4), digits)
+def test_a_value_orders_against_every_reference(v: float, refs: list[float], d: int) -> None:
+    dec = wd.decimals_for(v, refs, d)
+    if dec is None:  # beyond MAX_DECIMALS the value is shown exactly (its repr)
+        assert float(wd.fmt_num(v, d, refs)) == v
+        return
+    shown = float(wd.fmt_num(v, d, refs))
+    for r in refs:
+        shown_r = float(wd.fmt_num(r, dec))  # each reference at the value's precision
+        assert (shown > shown_r) == (v > r)
+        assert (shown < shown_r) == (v < r)
+
+
+@given(near, st.floats(min_value=-0.01, max_value=0.01), digits)
+def test_values_close_to_their_threshold(t: float, eps: float, d: int) -> None:
+    v = t + eps  # within rounding distance: the case that used to contradict
+    sv, stv = wd.fmt_pair(v, t, d)
+    assert (float(sv) < float(stv)) == (v < t)
+    assert (float(sv) > float(stv)) == (v > t)
+
+
+def test_huge_and_tiny_values_are_shown_exactly_enough() -> None:
+    assert float(wd.fmt_num(1e300, 2, [1e300 * (1 + 1e-15)])) == 1e300
+    assert float(wd.fmt_num(1e-300, 2, [0.0])) > 0.0
+
+
+def test_tau_just_below_tau_safe_shows_enough_digits() -> None:
+    # 0.4497 rounds to 0.450 at three decimals: the comparison needs a fourth
+    assert wd.fmt_pair(0.4497, 0.45, 3) == ("0.4497", "0.45")
+    assert wd.compare(0.4497, 0.45, "<", 3) == "0.4497 < 0.45"
+    head = wd.revocation_head(0.4497, 0.45, 12_300_000_000, 0, 80.0, "x")
+    assert head.startswith("Trust fell to 0.4497 (< τ_safe 0.45) at t = 12.3 s, 80 m before")
+    # a clear case keeps the requested precision
+    assert wd.fmt_pair(0.42, 0.45, 3) == ("0.420", "0.45")
+
+
+def test_rounding_is_half_away_from_zero_on_the_decimal_form() -> None:
+    assert wd.fmt_num(0.25, 1) == "0.3"
+    assert wd.fmt_num(0.75, 1) == "0.8"
+    assert wd.fmt_num(2.675, 2) == "2.68"  # the float is 2.67499999…, written 2.675
+    assert wd.fmt_num(-0.25, 1) == "-0.3"
+    assert wd.fmt_num(-0.001, 2) == "0.00"  # no "-0.00"
+    assert wd.fmt_num(float("nan")) == "n/a" and wd.fmt_num(None) == "n/a"
+
+
+def test_positive_excess_never_shows_as_zero() -> None:
+    assert wd.fmt_positive(0.04) == "0.04"
+    assert wd.fmt_positive(0.3) == "0.3"
+    assert wd.fmt_signed(-104.9) == "−104.9 m"
+    assert wd.fmt_signed(15.3) == "+15.3 m"
+
+
+def test_percent_shares_that_differ_never_read_equal() -> None:
+    assert wd.fmt_pct(0.4) == "40 %"
+    assert wd.fmt_pct(0.401, 0, [0.404]) == "40.1 %"
+    assert wd.fmt_pct(0.404, 0, [0.401]) == "40.4 %"
+
+
+def test_attribution_sentence_states_the_rule_and_its_figures() -> None:
+    # semantic part of r̄ rose from 0.5 m (5 % of 10 m) to 6 m (40 % of 15 m) in 3 s; the
+    # positional part went 9.5 → 9 m (95 % → 60 %): the semantic one rose most
+    att = Attribution(
+        "semantic",
+        "timing_mismatch",
+        {"positional": 0.6, "semantic": 0.4, "interaction": 0.0},
+        {"s_timing": 0.8},
+        shares_before={"positional": 0.95, "semantic": 0.05, "interaction": 0.0},
+        parts_before_m={"positional": 9.5, "semantic": 0.5, "interaction": 0.0},
+        parts_m={"positional": 9.0, "semantic": 6.0, "interaction": 0.0},
+        window_s=3.0,
+    )
+    assert wd.attribution_sentence(att) == (
+        "the semantic residual (a signal-timing mismatch: timing mismatch 0.80), the component "
+        "whose part of r̄ rose most over the 3 s before (from 0.5 m to 6.0 m; its share from "
+        "5 % to 40 %); the positional share was 60 %"
+    )
+
+
+def test_attribution_with_one_component_says_its_share_stayed() -> None:
+    att = Attribution(
+        "positional",
+        "gnss",
+        {"positional": 1.0, "semantic": 0.0, "interaction": 0.0},
+        {"delta_gnss_m": 13.4, "delta_lidar_m": math.nan},
+        shares_before={"positional": 1.0, "semantic": 0.0, "interaction": 0.0},
+        parts_before_m={"positional": 10.4, "semantic": 0.0, "interaction": 0.0},
+        parts_m={"positional": 12.0, "semantic": 0.0, "interaction": 0.0},
+        window_s=3.0,
+    )
+    s = wd.attribution_sentence(att)
+    assert s.endswith("(from 10.4 m to 12.0 m; its share stayed at 100 %)")
+    assert s.startswith(
+        "the positional residual (the GNSS innovation: the GNSS fix disagreed with the belief "
+        "by 13.4 m), the component"
+    )  # no LiDAR fix, no r_pos value: neither is mentioned
+
+
+def _drive(clearance: float | None, stopped: bool, rest_s: float | None) -> DriveMetrics:
+    return DriveMetrics(clearance, rest_s, 0, stopped, 0.0, 0.0, False, None)
+
+
+def test_rest_words() -> None:
+    assert wd.rest_words(_drive(2.1, True, 147.9)) == (
+        "came to rest 2.1 m before the stop bar (clearance +2.1 m)"
+    )
+    assert wd.rest_words(_drive(-104.9, False, 254.9)) == (
+        "ended the approach 104.9 m past the stop bar (clearance −104.9 m)"
+    )
+    assert wd.rest_words(_drive(None, True, 84.2)) == "came to rest at s = 84.2 m"
+    assert wd.rest_words(_drive(None, False, None), would=True) == "still been moving at the end"
+
+
+def test_recorded_outcome_beside_the_gated_one() -> None:
+    row = {
+        "recorded_clearance_m": -104.9,
+        "recorded_ran_red": True,
+        "recorded_min_gap_m": None,
+        "gated_from": "counterfactual",
+        "gated_clearance_m": 15.3,
+    }
+    assert wd.fleet_outcome_tooltip(row) == (
+        "recorded: clearance −104.9 m, ran red; ERL-gated (counterfactual): clearance +15.3 m"
+    )
+
+
+def test_one_numbering_of_approaches() -> None:
+    assert wd.approach_label(0) == "approach 1"
+    assert wd.approach_label(-1) == "whole log"
+    f = Finding("recorded_hazard", "critical", 0, 1, 0, "It crossed.")
+    assert wd.finding_event_text(f) == "[critical] recorded_hazard (approach 1): It crossed."
+
+
+def test_verdict_line_names_what_decided_it() -> None:
+    fs = [
+        Finding("recorded_hazard", "critical", 0, 1, 0, "a"),
+        Finding("missed_revocation", "critical", 0, 1, 0, "b"),
+        Finding("recorded_hazard", "critical", 2, 3, 0, "c"),
+        Finding("bound_violation", "major", 0, 1, 0, "d"),
+    ]
+    assert wd.verdict_line("FAIL", fs) == (
+        "FAIL: 3 critical findings (recorded_hazard, missed_revocation)."
+    )
+    assert wd.verdict_line("REVIEW", fs[3:]) == "REVIEW: 1 major finding (bound_violation)."
+    assert wd.verdict_line("PASS", []) == "PASS: no major or critical finding."
+
+
+def test_signal_words() -> None:
+    assert wd.signal_words(SignalChoice(3, "stop_bar")) == (
+        "signal group 3 (the stop bar's signal group)"
+    )
+    assert wd.signal_words(SignalChoice(None, "unresolved")).startswith("no signal audited")
+
+
+def test_gap_sentence_keeps_its_comparison() -> None:
+    # 4.96 m below g_min 5 m must not read "5.0 m behind the lead (g_min 5 m)"
+    s = wd.hazard_gap_sentence(0, 2 * 10**9, 0, 4.96, 5.0, "in eco mode", False)
+    assert "closed to 4.96 m behind the lead (g_min 5 m)" in s
+
+
+def _approach(
+    rec: DriveMetrics, cf: DriveMetrics | None, outcome: Outcome = "missed"
+) -> ApproachResult:
+    return ApproachResult(
+        index=0,
+        stop_bar=StopBar(150.0, 1),
+        t_start_ns=0,
+        t_end_ns=30 * NS,
+        tick_start=0,
+        tick_stop=301,
+        trigger_ns=12_300_000_000,
+        revocation_ns=12_300_000_000,
+        recorded_revocation_ns=None,
+        outcome=outcome,
+        recorded=rec,
+        counterfactual=cf,
+        min_tau=0.19,
+        time_below_tau_safe_s=5.0,
+        availability={},
+        blackout_s=0.0,
+        time_to_alert_s=None,
+        position_source="truth",
+        signal=SignalChoice(1, "stop_bar"),
+    )
+
+
+def test_narrative_sentences_keep_their_comparisons() -> None:
+    rec = DriveMetrics(-104.9, 254.9, 30 * NS, False, 73.3, 81.4, True, None)
+    cf = DriveMetrics(15.3, 134.7, 20 * NS, True, 45.5, 40.0, False, None)
+    ap = _approach(rec, cf)
+    f = Finding(
+        "missed_revocation",
+        "critical",
+        12_300_000_000,
+        30 * NS,
+        0,
+        "…",
+        {"tau": 0.4497, "dist_to_go_m": 39.84},
+    )
+    assert wd.revocation_finding(0, [f]) is f
+    assert wd.what_happened(ap, f, 0.45, 0) == (
+        "What happened: trust τ fell below τ_safe = 0.45 at 12.3 s, 39.8 m before the stop bar; "
+        "τ = 0.4497, so the ERL gate revokes eco authority there."
+    )
+    assert wd.what_it_did(ap, 5.0, 0.5, 0) == (
+        "What the vehicle did: it kept eco authority past the revocation point — a missed "
+        "revocation, ran the red light and ended the approach 104.9 m past the stop bar "
+        "(clearance −104.9 m), using 73.3 kJ of traction energy (battery 81.4 kJ)."
+    )
+    # 45.5 − 73.3 = −27.8 kJ, −27.8 / 73.3 = −37.9 % → −38 %
+    assert wd.gated_instead(ap, 2.0, -2.5, 0) == (
+        "Instead, the ERL-gated vehicle (the recorded motion until 14.3 s = revocation + t_r, "
+        "then -2.5 m/s² to rest) would have come to rest 15.3 m before the stop bar (clearance "
+        "+15.3 m) without running the red, using 45.5 kJ instead of 73.3 kJ (−27.8 kJ, −38 %); "
+        "clearance +15.3 m against −104.9 m recorded."
+    )
+    # energies equal to the shown precision are not a difference
+    same = DriveMetrics(15.3, 134.7, 20 * NS, True, 73.30000000000001, 40.0, False, None)
+    assert "using the same 73.3 kJ as recorded" in wd.gated_instead(
+        _approach(rec, same), 2.0, -2.5, 0
+    )
+    assert wd.approach_heading(ap) == (
+        "Approach 1 — stop bar at 150.0 m, signal group 1 (the stop bar's signal group)"
+    )
+
+
+def test_attribution_detail_from_the_attribution_alone() -> None:
+    timing = Attribution(
+        "semantic",
+        "timing_mismatch",
+        {"semantic": 1.0},
+        {"s_timing": 1.0, "g0_start_s": 15.0, "g_start_s": 25.0},
+    )
+    assert wd.attribution_detail(timing) == (
+        "the SPaT moved the green from 15.0 s to 25.0 s, timing mismatch 1.00"
+    )
+    lead = Attribution(
+        "interaction",
+        "lead",
+        {"interaction": 1.0},
+        # a_req = ρ·a_dec = 0.46 · 2.5 = 1.15 m/s²
+        {"rho_lead": 0.46, "gap_m": 37.0, "lead_speed_mps": 0.0, "lead_accel_mps2": 0.0,
+         "a_req_mps2": 1.15, "a_dec_mps2": 2.5},
+    )  # fmt: skip
+    assert wd.attribution_detail(lead) == (
+        "the lead vehicle 37.0 m ahead, moving at 0.0 m/s, needing 1.15 m/s² of the 2.5 m/s² "
+        "a_dec, lead indicator 0.46"
+    )
