@@ -12,11 +12,13 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import numpy.typing as npt
-import pandas as pd
+
+if TYPE_CHECKING:  # pandas is imported only where a DataFrame is made (start-up time)
+    import pandas as pd
 
 from erl_audit.errors import ChannelSchemaError, InputError, MissingChannelError
 
@@ -179,6 +181,8 @@ class Table:
         return Table({**self._cols, **columns})
 
     def to_frame(self) -> pd.DataFrame:
+        import pandas as pd
+
         return pd.DataFrame({k: v for k, v in self._cols.items()})
 
 
@@ -315,9 +319,10 @@ class DriveLog:
 def _as_columns(raw: Table | Mapping[str, npt.ArrayLike] | pd.DataFrame) -> dict[str, np.ndarray]:
     if isinstance(raw, Table):
         return {k: np.asarray(v) for k, v in raw.items()}
-    if isinstance(raw, pd.DataFrame):
-        return {str(c): raw[c].to_numpy() for c in raw.columns}
-    return {k: np.asarray(v) for k, v in raw.items()}
+    if isinstance(raw, Mapping):
+        return {k: np.asarray(v) for k, v in raw.items()}
+    # a pandas DataFrame (not a Mapping; pandas itself is not imported here)
+    return {str(c): raw[c].to_numpy() for c in raw.columns}
 
 
 def _frame_of(name: str, table: Table) -> Frame:

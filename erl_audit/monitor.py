@@ -10,7 +10,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy.signal import lfilter
 
 from erl_audit.config import AuditConfig
 from erl_audit.errors import InputError
@@ -324,12 +323,70 @@ def positional_residual(deltas: F64, config: AuditConfig) -> F64:
     return np.where(n_av > 0, mean + config.gamma * np.sqrt(var), config.kappa * config.sigma_r_m)
 
 
+def _linear_recurrence(x: F64, a: float, y_before: float) -> F64:
+    """y_k = a·y_{k−1} + x_k with y_{−1} = ``y_before``, for 0 ≤ a ≤ 1, by blocks.
+
+    Each block of ``_EMA_BLOCK`` samples is solved from a zero start by the lower-triangular
+    matrix of powers a^(k−j) (no division, no growing factor: exact to rounding for any
+    length); the block ends then follow the same recurrence with factor a^B, solved
+    recursively, and each block adds its start's decay a^(k+1)·y_end of the block before.
+    Sums are plain numpy reductions (no BLAS), so the result is the same on every run.
+    """
+    n = len(x)
+    b = _EMA_BLOCK
+    k = np.arange(b)
+    powers = a ** k.astype(np.float64)  # a^0 .. a^(B-1)
+    if n <= b:
+        tri = np.where(k[:, None] >= k[None, :], powers[np.abs(k[:, None] - k[None, :])], 0.0)
+        return np.asarray((tri[:n, :n] * x[None, :]).sum(axis=1) + a * powers[:n] * y_before)
+    nb = -(-n // b)
+    blocks = np.zeros(nb * b)
+    blocks[:n] = x
+    xb = blocks.reshape(nb, b)
+    tri = np.where(k[:, None] >= k[None, :], powers[np.abs(k[:, None] - k[None, :])], 0.0)
+    z = np.empty((nb, b))
+    for i in range(0, nb, _EMA_ROWS):  # bounded memory: _EMA_ROWS × B × B products at a time
+        z[i : i + _EMA_ROWS] = (xb[i : i + _EMA_ROWS, None, :] * tri[None, :, :]).sum(axis=2)
+    ends = _linear_recurrence(z[:, -1], a * powers[-1], y_before)  # a^B
+    starts = np.concatenate([[y_before], ends[:-1]])
+    y = z + starts[:, None] * (a * powers)[None, :]
+    return np.asarray(y.reshape(-1)[:n])
+
+
+_EMA_BLOCK = 32
+_EMA_ROWS = 1024
+
+
+def _settle(y: F64, x: F64, a: float, y_before: float) -> F64:
+    """Make ``y`` the exact sequential y_k = fl(fl(a·y_{k−1}) + x_k), starting near it.
+
+    The sequence is the unique fixed point of that map (y_0 is fixed by y_{−1}, y_1 by y_0,
+    ...), so repeating the map until nothing changes reproduces the Python loop bit for bit.
+    Only the samples after a change are recomputed, and the first unsettled sample settles
+    on every pass, so this ends; from the blocked scan's 1-ulp start it takes a few passes
+    over a shrinking set of samples.
+    """
+    idx = np.arange(len(y))
+    while len(idx):
+        prev = np.where(idx > 0, y[np.maximum(idx - 1, 0)], y_before)
+        new = a * prev + x[idx]
+        moved = (new != y[idx]) & ~(np.isnan(new) & np.isnan(y[idx]))
+        changed = idx[moved]
+        y[changed] = new[moved]
+        idx = changed[changed + 1 < len(y)] + 1
+    return y
+
+
 def ema(r: F64, alpha: float) -> F64:
-    """r̄_0 = r_0, r̄_k = (1−α)·r̄_{k−1} + α·r_k."""
+    """r̄_0 = r_0, r̄_k = (1−α)·r̄_{k−1} + α·r_k, exactly as the sequential loop (no Python
+    loop per tick): a blocked scan, then settled to the loop's own rounding."""
+    r = np.asarray(r, dtype=np.float64)
     if not len(r):
         return r.copy()
-    out, _ = lfilter([alpha], [1.0, -(1.0 - alpha)], r, zi=[(1.0 - alpha) * r[0]])
-    return np.asarray(out, dtype=np.float64)
+    # r̄_{−1} := r_0 makes r̄_0 = (1−α)·r_0 + α·r_0 = r_0
+    x = alpha * r
+    c = 1.0 - alpha
+    return _settle(_linear_recurrence(x, c, float(r[0])), x, c, float(r[0]))
 
 
 # --------------------------------------------------------------------------- SPaT
