@@ -18,16 +18,19 @@ offset (positive to the left of the direction of travel). A point before the fir
 past the last vertex extends the end segment (s < 0 or s > length) and counts as off the
 route, as does one farther than ``off_route_m`` from the centerline.
 
-Limitation: the nearest segment is chosen per point, without continuity in time, so a
-route that passes close to itself (a loop, a hairpin) can make a projection jump between
-its two passes; such routes should be split into one route per approach.
+The nearest segment is found through a grid of points along the segments (candidates,
+then exact distances; the same segment as comparing every point with every segment, in
+O(N log M)). On a centerline that crosses itself (a figure-eight, a loop), a point near
+the crossing takes the pass of the point before it (continuity in time). Limitation: a
+route that only passes close to itself (a hairpin) without crossing keeps the per-point
+nearest segment, which can jump between its passes; split such routes per approach.
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +51,7 @@ __all__ = [
 ]
 
 F64 = npt.NDArray[np.float64]
+BoolA = npt.NDArray[np.bool_]
 
 #: A stop bar farther than this from the centerline is an error in the route file.
 STOP_BAR_MAX_OFFSET_M = 50.0
@@ -123,57 +127,307 @@ class Projection:
     off_route: npt.NDArray[np.bool_]
 
 
+@dataclass(frozen=True)
+class _Segments:
+    """A centerline's non-degenerate segments: starts, directions, lengths, arc length."""
+
+    a: F64
+    d: F64
+    ln: F64
+    cum: F64
+    # 1-D copies: gathers of single columns are much faster than of (m, 2) rows
+    a0: F64 = field(init=False)
+    a1: F64 = field(init=False)
+    d0: F64 = field(init=False)
+    d1: F64 = field(init=False)
+    ln2: F64 = field(init=False)
+
+    @classmethod
+    def of(cls, line_xy_m: npt.ArrayLike) -> _Segments:
+        line = np.asarray(line_xy_m, dtype=np.float64).reshape(-1, 2)
+        if len(line) < 2:
+            raise InputError("A route centerline needs at least two distinct points.")
+        seg = np.diff(line, axis=0)
+        seg_len = np.hypot(seg[:, 0], seg[:, 1])
+        keep = seg_len > 0
+        if not keep.any():
+            raise InputError("A route centerline needs at least two distinct points.")
+        ln = seg_len[keep]
+        return cls(line[:-1][keep], seg[keep], ln, np.concatenate([[0.0], np.cumsum(ln)]))
+
+    def __post_init__(self) -> None:
+        cols = {"a0": self.a[:, 0], "a1": self.a[:, 1], "d0": self.d[:, 0], "d1": self.d[:, 1]}
+        for k, v in cols.items():
+            object.__setattr__(self, k, np.ascontiguousarray(v))
+        object.__setattr__(self, "ln2", self.ln * self.ln)
+
+    def dist2_t(self, p0: F64, p1: F64, j: npt.NDArray[np.intp]) -> tuple[F64, F64]:
+        """Squared distance from points (p0, p1) to segments ``j`` (broadcast), and t_raw."""
+        a0, a1 = self.a0[j], self.a1[j]
+        d0, d1 = self.d0[j], self.d1[j]
+        rel0 = p0 - a0
+        rel1 = p1 - a1
+        t_raw = (rel0 * d0 + rel1 * d1) / self.ln2[j]
+        t = np.clip(t_raw, 0.0, 1.0)
+        e0 = p0 - (a0 + t * d0)
+        e1 = p1 - (a1 + t * d1)
+        return e0**2 + e1**2, t_raw
+
+    def s_t(self, j: npt.NDArray[np.intp], t_raw: F64) -> tuple[F64, F64]:
+        """(arc length, t) of the foot on segment ``j``; the end segments are extended."""
+        n_seg = len(self.ln)
+        if n_seg == 1:
+            tj = t_raw
+        else:
+            tj = np.where(j == 0, np.minimum(t_raw, 1.0), np.clip(t_raw, 0.0, 1.0))
+            tj = np.where(j == n_seg - 1, np.maximum(t_raw, 0.0), tj)
+        return self.cum[j] + tj * self.ln[j], tj
+
+
+def _brute_nearest(sg: _Segments, pts: F64) -> npt.NDArray[np.intp]:
+    """Index of the nearest segment of every point against all segments (blocks of points)."""
+    n_seg = len(sg.ln)
+    out = np.zeros(len(pts), dtype=np.intp)
+    block = max(1, 4_000_000 // n_seg)
+    every = np.arange(n_seg)[None, :]
+    for i in range(0, len(pts), block):
+        p = pts[i : i + block]
+        d2, _ = sg.dist2_t(p[:, 0:1], p[:, 1:2], every)
+        out[i : i + block] = np.argmin(d2, axis=1)
+    return out
+
+
+@dataclass(frozen=True)
+class _Dense:
+    """Points spaced at most ``h`` along every segment (densified vertices): any point of
+    segment j lies within h/2 of one of j's points."""
+
+    xy: F64
+    seg: npt.NDArray[np.intp]
+    h: float
+
+    @classmethod
+    def of(cls, sg: _Segments) -> _Dense:
+        h = float(max(np.median(sg.ln), sg.cum[-1] * 1e-6))
+        per = np.ceil(sg.ln / h).astype(np.intp)  # intervals per segment
+        seg_of = np.repeat(np.arange(len(sg.ln)), per + 1)
+        first = np.repeat(np.concatenate([[0], np.cumsum(per + 1)[:-1]]), per + 1)
+        frac = (np.arange(len(seg_of)) - first) / np.repeat(per, per + 1)
+        return cls(sg.a[seg_of] + frac[:, None] * sg.d[seg_of], seg_of, h)
+
+
+class _Grid:
+    """The segments of the densified points, listed per square cell of side ``g`` (numpy
+    only: no spatial-index import at start-up). The 3 × 3 cells around a point p hold
+    every densified point closer to p than g, so their segments include every segment at
+    distance <= d from p whenever d + h/2 < g."""
+
+    def __init__(self, sg: _Segments, dense: _Dense, g: float) -> None:
+        self.g = g
+        self.h = dense.h
+        self.lo = dense.xy.min(axis=0)
+        cells = np.floor((dense.xy - self.lo) / g).astype(np.int64)
+        self.nx, self.ny = (int(v) + 1 for v in cells.max(axis=0))
+        n_seg = len(sg.ln)
+        both = np.unique(self._key(cells[:, 0], cells[:, 1]) * n_seg + dense.seg)
+        self.key = both // n_seg  # sorted, one (cell, segment) entry each
+        self.seg = (both % n_seg).astype(np.intp)
+
+    def _key(self, ix: npt.NDArray[np.int64], iy: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
+        return (ix + 2) * (self.ny + 4) + (iy + 2)
+
+    def candidates(
+        self, pts: F64
+    ) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp], npt.NDArray[np.intp], BoolA]:
+        """(owner, segment) pairs of the 3 × 3 cells around every point, grouped by owner
+        (a segment may repeat), the start of each owner's pairs, and True where the point
+        lies on the grid (a point beyond its border is clipped to it: its cells prove
+        nothing)."""
+        c = np.floor((pts - self.lo) / self.g)
+        inside = (c[:, 0] >= -1) & (c[:, 0] <= self.nx) & (c[:, 1] >= -1) & (c[:, 1] <= self.ny)
+        ix = np.clip(np.nan_to_num(c[:, 0]), -1, self.nx).astype(np.int64)
+        iy = np.clip(np.nan_to_num(c[:, 1]), -1, self.ny).astype(np.int64)
+        n = len(pts)
+        lo = np.empty((n, 9), dtype=np.intp)
+        hi = np.empty((n, 9), dtype=np.intp)
+        for m, (dx, dy) in enumerate((x, y) for x in (-1, 0, 1) for y in (-1, 0, 1)):
+            k = self._key(ix + dx, iy + dy)
+            lo[:, m] = np.searchsorted(self.key, k, side="left")
+            hi[:, m] = np.searchsorted(self.key, k, side="right")
+        size = (hi - lo).reshape(-1)
+        total = int(size.sum())
+        starts = np.concatenate([[0], np.cumsum(size)[:-1]])
+        flat = np.repeat(lo.reshape(-1) - starts, size) + np.arange(total)
+        owner = np.repeat(np.repeat(np.arange(n), 9), size)
+        per_owner = size.reshape(n, 9).sum(axis=1)
+        first = np.concatenate([[0], np.cumsum(per_owner)[:-1]])
+        return owner, self.seg[flat], first, inside
+
+
+def _nearest_on(sg: _Segments, grid: _Grid, p: F64) -> tuple[npt.NDArray[np.intp], BoolA]:
+    """(segment, proven) per point: the lowest-index nearest segment among the grid's
+    candidates, and True where those candidates provably hold the nearest of all."""
+    n_seg = len(sg.ln)
+    owner, seg, first, inside = grid.candidates(p)
+    j = np.full(len(p), n_seg, dtype=np.intp)
+    if not len(owner):
+        return j, np.zeros(len(p), dtype=bool)
+    has = np.bincount(owner, minlength=len(p)) > 0
+    d2, _ = sg.dist2_t(p[owner, 0], p[owner, 1], seg)
+    f = first[has]
+    best2 = np.full(len(p), np.inf)
+    best2[has] = np.minimum.reduceat(d2, f)
+    # lowest segment index among the exact minima, as np.argmin over all segments
+    j[has] = np.minimum.reduceat(np.where(d2 == best2[owner], seg, n_seg), f)
+    slack = 1e-9 * (1.0 + grid.g)
+    return j, has & inside & (np.sqrt(best2) + grid.h / 2 + slack < grid.g)
+
+
+def _nearest(sg: _Segments, pts: F64, dense: _Dense | None) -> npt.NDArray[np.intp]:
+    """The same segment as the brute-force argmin over all segments (lowest index among
+    exact ties): exact distances to the segments of the grid cells around each point, on
+    grids 4× coarser for the points whose cells do not provably hold the nearest segment,
+    and the full comparison for the few left (far from the route)."""
+    if dense is None or not len(pts):
+        return _brute_nearest(sg, pts)
+    out = np.zeros(len(pts), dtype=np.intp)
+    todo = np.arange(len(pts))
+    g = 2.0 * dense.h
+    for _ in range(3):
+        if not len(todo):
+            break
+        grid = _Grid(sg, dense, g)
+        done = np.zeros(len(todo), dtype=bool)
+        for i in range(0, len(todo), 65_536):  # bounded memory
+            j, ok = _nearest_on(sg, grid, pts[todo[i : i + 65_536]])
+            out[todo[i : i + 65_536][ok]] = j[ok]
+            done[i : i + 65_536] = ok
+        todo = todo[~done]
+        g *= 4.0
+    if len(todo):
+        out[todo] = _brute_nearest(sg, pts[todo])
+    return out
+
+
+def _crossings(sg: _Segments, dense: _Dense) -> bool:
+    """True when two non-adjacent segments intersect (the centerline crosses itself): both
+    have densified points within h/2 of the crossing, so in neighbouring cells of side h."""
+    grid = _Grid(sg, dense, dense.h * (1 + 1e-9))
+    owner, seg, _, _ = grid.candidates(dense.xy)
+    i, j = dense.seg[owner], seg
+    i, j = np.minimum(i, j), np.maximum(i, j)
+    far = j - i > 1
+    if not far.any():
+        return False
+    key = np.unique(i[far] * len(sg.ln) + j[far])
+    i, j = key // len(sg.ln), key % len(sg.ln)
+
+    def orient(o: F64, p: F64, q: F64) -> F64:
+        return np.asarray(
+            (p[:, 0] - o[:, 0]) * (q[:, 1] - o[:, 1]) - (p[:, 1] - o[:, 1]) * (q[:, 0] - o[:, 0])
+        )
+
+    a0, a1, b0, b1 = sg.a[i], sg.a[i] + sg.d[i], sg.a[j], sg.a[j] + sg.d[j]
+    o1, o2 = orient(a0, a1, b0), orient(a0, a1, b1)
+    o3, o4 = orient(b0, b1, a0), orient(b0, b1, a1)
+    return bool(np.any((o1 * o2 <= 0) & (o3 * o4 <= 0)))
+
+
+#: On a self-crossing centerline, segments within this of the nearest one are alternatives.
+CROSSING_MARGIN_M = OFF_ROUTE_M
+
+
+def _continuous(
+    sg: _Segments, pts: F64, j: npt.NDArray[np.intp], dense: _Dense, margin_m: float
+) -> npt.NDArray[np.intp]:
+    """On a self-crossing centerline: where another pass of the route is about as near as
+    the nearest one (within ``margin_m``, and farther along the route than the two feet
+    could be apart on one pass), keep the pass of the previous sample: the nearest segment
+    among those no farther along the route from the previous sample's foot than one pass
+    allows (the nearest of all when there is none, e.g. after a long gap).
+
+    Runs of such ambiguous samples are resolved in step (one pass per position in the run,
+    all runs at once); a run's first sample follows the sample before it. The grid cells
+    (side 2·margin + h) hold every alternative of a point within ``margin_m`` of the route.
+    """
+    fin = np.flatnonzero(np.isfinite(pts).all(axis=1))
+    if len(fin) < 2:
+        return j
+    p = pts[fin]
+    jf = j[fin]
+    d2b, tb = sg.dist2_t(p[:, 0], p[:, 1], jf)
+    sb, _ = sg.s_t(jf, tb)
+    db = np.sqrt(d2b)
+    owner, seg, _, _ = _Grid(sg, dense, 2 * margin_m + dense.h).candidates(p)
+    key = np.unique(owner * len(sg.ln) + seg)
+    row, seg = key // len(sg.ln), key % len(sg.ln)
+    d2, t_raw = sg.dist2_t(p[row, 0], p[row, 1], seg)
+    s_c, _ = sg.s_t(seg, t_raw)
+    near = np.sqrt(d2) <= db[row] + margin_m
+    other = near & (np.abs(s_c - sb[row]) > 2 * (db[row] + margin_m))
+    amb = np.zeros(len(p), dtype=bool)
+    amb[row[other]] = True
+    amb[0] = False  # the first sample has no previous one: nearest
+    if not amb.any():
+        return j
+    row, seg, s_c, d2n = row[near], seg[near], s_c[near], d2[near]
+    chosen_s = sb.copy()
+    chosen_j = jf.copy()
+    first_of = np.searchsorted(row, np.arange(len(p)))
+    last_of = np.searchsorted(row, np.arange(len(p)), side="right")
+    edges = np.diff(np.concatenate([[0], amb.astype(np.int8), [0]]))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    for step in range(int((stops - starts).max())):
+        r = starts[starts + step < stops] + step
+        lo, size = first_of[r], last_of[r] - first_of[r]
+        offsets = np.concatenate([[0], np.cumsum(size)[:-1]])
+        flat = np.repeat(lo - offsets, size) + np.arange(int(size.sum()))
+        owner_r = np.repeat(np.arange(len(r)), size)
+        # the pass of the previous sample: candidates no farther along the route from it
+        # than one pass allows; among them the nearest segment (lowest index on ties)
+        reach = 2 * (db[r] + margin_m)[owner_r]
+        away = np.abs(s_c[flat] - chosen_s[r - 1][owner_r]) > reach
+        order = np.lexsort((seg[flat], d2n[flat], away, owner_r))
+        pick = flat[order[np.searchsorted(owner_r[order], np.arange(len(r)))]]
+        chosen_j[r] = seg[pick]
+        chosen_s[r] = s_c[pick]
+    out = j.copy()
+    out[fin] = chosen_j
+    return out
+
+
 def project(
     xy_m: npt.ArrayLike, line_xy_m: npt.ArrayLike, off_route_m: float = OFF_ROUTE_M
 ) -> Projection:
-    """Project points (n, 2) onto a polyline (m >= 2, 2): arc length, signed lateral offset.
+    """Project points (n, 2), in time order, onto a polyline (m >= 2, 2): arc length, signed
+    lateral offset.
 
-    Vectorized over points and segments in blocks (memory bounded); NaN points give NaN.
+    The nearest segment per point, found through a KD-tree of points along the segments and
+    exact distances to its candidates (the same segment as a comparison against every
+    segment); on a centerline that crosses itself, ambiguous points near a crossing keep
+    the pass of the previous point (see :func:`_continuous`). NaN points give NaN.
     """
     pts = np.asarray(xy_m, dtype=np.float64).reshape(-1, 2)
-    line = np.asarray(line_xy_m, dtype=np.float64).reshape(-1, 2)
-    if len(line) < 2:
-        raise InputError("A route centerline needs at least two distinct points.")
-    seg = np.diff(line, axis=0)
-    seg_len = np.hypot(seg[:, 0], seg[:, 1])
-    keep = seg_len > 0
-    if not keep.any():
-        raise InputError("A route centerline needs at least two distinct points.")
-    a = line[:-1][keep]
-    d = seg[keep]
-    ln = seg_len[keep]
-    cum = np.concatenate([[0.0], np.cumsum(ln)])
-    n_seg = len(ln)
-    n = len(pts)
-    s = np.full(n, np.nan)
-    lat = np.full(n, np.nan)
-    block = max(1, 4_000_000 // n_seg)
-    for i in range(0, n, block):
-        p = pts[i : i + block]
-        rel = p[:, None, :] - a[None, :, :]  # (b, k, 2)
-        t_raw = (rel[..., 0] * d[:, 0] + rel[..., 1] * d[:, 1]) / (ln * ln)
-        t = np.clip(t_raw, 0.0, 1.0)
-        foot = a[None] + t[..., None] * d[None]
-        dist2 = np.sum((p[:, None, :] - foot) ** 2, axis=2)
-        dist2 = np.where(np.isnan(dist2), np.inf, dist2)
-        j = np.argmin(dist2, axis=1)
-        rows = np.arange(len(p))
-        tj = t_raw[rows, j]
-        # inside a segment, clip; before the start / past the end, extend the end segment
-        tj = np.where(j == 0, np.minimum(tj, 1.0), np.clip(tj, 0.0, 1.0)) if n_seg > 1 else tj
-        if n_seg > 1:
-            last = j == n_seg - 1
-            tj = np.where(last, np.maximum(t_raw[rows, j], 0.0), tj)
-        s[i : i + block] = cum[j] + tj * ln[j]
-        cross = d[j, 0] * rel[rows, j, 1] - d[j, 1] * rel[rows, j, 0]
-        foot_j = a[j] + tj[:, None] * d[j]
-        dist = np.hypot(p[:, 0] - foot_j[:, 0], p[:, 1] - foot_j[:, 1])
-        lat[i : i + block] = np.where(cross < 0, -dist, dist)
-    bad = ~np.isfinite(pts).all(axis=1)
+    sg = _Segments.of(line_xy_m)
+    bad: BoolA = ~np.all(np.isfinite(pts), axis=1)
+    safe = np.where(bad[:, None], 0.0, pts)
+    dense = _Dense.of(sg) if len(pts) > 1 else None
+    j = _nearest(sg, safe, dense)
+    if dense is not None and _crossings(sg, dense):
+        j = _continuous(sg, np.where(bad[:, None], np.nan, pts), j, dense, CROSSING_MARGIN_M)
+    rel0 = safe[:, 0] - sg.a[j, 0]
+    rel1 = safe[:, 1] - sg.a[j, 1]
+    _, t_raw = sg.dist2_t(safe[:, 0], safe[:, 1], j)
+    s, tj = sg.s_t(j, t_raw)
+    cross = sg.d[j, 0] * rel1 - sg.d[j, 1] * rel0
+    foot0 = sg.a[j, 0] + tj * sg.d[j, 0]
+    foot1 = sg.a[j, 1] + tj * sg.d[j, 1]
+    dist = np.hypot(safe[:, 0] - foot0, safe[:, 1] - foot1)
+    lat = np.where(cross < 0, -dist, dist)
     s[bad] = np.nan
     lat[bad] = np.nan
     with np.errstate(invalid="ignore"):
-        off = (np.abs(lat) > off_route_m) | (s < 0.0) | (s > cum[-1])
+        off = (np.abs(lat) > off_route_m) | (s < 0.0) | (s > sg.cum[-1])
     return Projection(s, lat, off & ~bad)
 
 
