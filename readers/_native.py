@@ -8,8 +8,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import Any, TypedDict
+import gc
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
+from functools import wraps
+from typing import Any, ParamSpec, TypedDict, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -386,6 +389,44 @@ def checked_route(route: object) -> Route:
             "read the route file first."
         )
     return route
+
+
+_P = ParamSpec("_P")
+_R = TypeVar("_R")
+
+
+@contextmanager
+def gc_paused() -> Iterator[None]:
+    """No garbage-collector pass while decoded messages are alive (they hold no cycles and
+    are freed by reference counting when the batch is done); restores the previous state."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
+def without_gc(fn: Callable[_P, _R]) -> Callable[_P, _R]:
+    """``fn`` run inside :func:`gc_paused` (for batch decoders of JSON messages)."""
+
+    @wraps(fn)
+    def run(*args: _P.args, **kwargs: _P.kwargs) -> _R:
+        with gc_paused():
+            return fn(*args, **kwargs)
+
+    return run
+
+
+def loads_batch(payloads: list[bytes]) -> list[Any]:
+    """Every payload parsed as one JSON value, in one orjson call over the joined batch.
+
+    Raises ValueError (orjson's error is one) when a payload is not exactly one value."""
+    rows = orjson.loads(b"[" + b",".join(payloads) + b"]")
+    if not isinstance(rows, list) or len(rows) != len(payloads):
+        raise ValueError("a payload is not one JSON value")
+    return rows
 
 
 def get_path(obj: Any, *path: str) -> Any:

@@ -18,11 +18,10 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
-import orjson
 
 from readers import _mcap_io
 from readers._mcap_io import I64, ChannelDecoder, Columns, McapChannel
-from readers._native import get_path
+from readers._native import get_path, loads_batch, without_gc
 from readers.ros2 import is_truth_topic
 
 __all__ = ["foxglove_factory", "location_fix_columns", "pose_columns"]
@@ -93,9 +92,7 @@ def pose_columns(
 
 
 def _json_rows(payloads: list[bytes]) -> list[Mapping[str, Any]]:
-    rows = orjson.loads(b"[" + b",".join(payloads) + b"]")
-    if not isinstance(rows, list) or len(rows) != len(payloads):
-        raise ValueError("a payload is not one JSON value")
+    rows = loads_batch(payloads)
     if not all(isinstance(r, dict) for r in rows):
         raise TypeError("a foxglove JSON message is not an object")
     return rows
@@ -113,6 +110,7 @@ def _cov_type(r: Mapping[str, Any]) -> int:
     return int(v) if isinstance(v, int) and not isinstance(v, bool) else 0
 
 
+@without_gc
 def decode_location_fix_json(payloads: list[bytes], t_ns: I64) -> Columns:
     rows = _json_rows(payloads)
     return location_fix_columns(
@@ -130,6 +128,7 @@ def decode_location_fix_json(payloads: list[bytes], t_ns: I64) -> Columns:
 _get = get_path
 
 
+@without_gc
 def decode_pose_json(payloads: list[bytes], t_ns: I64) -> Columns:
     rows = _json_rows(payloads)
     pos = [_get(r, "pose", "position") for r in rows]

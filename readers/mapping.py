@@ -351,12 +351,11 @@ def _as_number(v: Any) -> float:
     return float("nan")
 
 
+@_native.without_gc
 def _json_fields_decode(
     channel: str, fields: Mapping[str, str], payloads: list[bytes], t_ns: I64
 ) -> Columns:
-    rows = orjson.loads(b"[" + b",".join(payloads) + b"]")
-    if not isinstance(rows, list) or len(rows) != len(payloads):
-        raise ValueError("a payload is not one JSON value")
+    rows = _native.loads_batch(payloads)
     spec = CHANNELS[channel]
     out: Columns = {"t_ns": t_ns}
     for col, path in fields.items():

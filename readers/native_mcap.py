@@ -38,11 +38,13 @@ from readers._native import (
     column_to_list,
     json_schema_bytes,
     list_to_column,
+    loads_batch,
     meta_fields,
     metadata_record,
     record_to_strings,
     schema_name,
     strings_to_record,
+    without_gc,
 )
 
 __all__ = ["DEFAULT_TOPICS", "native_factory", "read_mcap", "schema_name", "write_mcap"]
@@ -157,13 +159,6 @@ def write_mcap(
 # ---------------------------------------------------------------------- decoding
 
 
-def _loads_batch(payloads: list[bytes]) -> list[Any]:
-    rows = orjson.loads(b"[" + b",".join(payloads) + b"]")
-    if not isinstance(rows, list) or len(rows) != len(payloads):
-        raise ValueError("a payload is not one JSON value")
-    return rows
-
-
 def _columns(spec: ChannelSpec, rows: list[Any], out: Columns) -> Columns:
     if not rows:
         return out
@@ -181,15 +176,17 @@ def _columns(spec: ChannelSpec, rows: list[Any], out: Columns) -> Columns:
     return out
 
 
+@without_gc
 def _decode_rows(spec: ChannelSpec, payloads: list[bytes], t_ns: I64) -> Columns:
-    rows = _loads_batch(payloads)
+    rows = loads_batch(payloads)
     if rows and type(rows[0]) is not dict:
         raise TypeError("a native message is not a JSON object")
     return _columns(spec, rows, {"t_ns": t_ns})
 
 
+@without_gc
 def _decode_spat(spec: ChannelSpec, payloads: list[bytes], t_ns: I64) -> Columns:
-    rows = _loads_batch(payloads)
+    rows = loads_batch(payloads)
     movements = [r["movements"] for r in rows]
     counts = np.fromiter(map(len, movements), dtype=np.int64, count=len(movements))
     flat = list(chain.from_iterable(movements))

@@ -50,7 +50,7 @@ from erl_audit.errors import InputError
 from erl_audit.model import NO_TIME, QualityIssue
 from readers import _mcap_io
 from readers._mcap_io import I64, SKIPPED_KEY, ChannelDecoder, Columns, McapChannel
-from readers._native import get_path
+from readers._native import get_path, loads_batch, without_gc
 
 __all__ = [
     "PHASES",
@@ -130,9 +130,9 @@ def _year_start_ns(t_ns: int) -> int:
     return int(_dt.datetime(year, 1, 1, tzinfo=_dt.UTC).timestamp()) * NS
 
 
-def _moy_time(moy: int | None, ms: int | None, log_ns: int) -> int | None:
-    """The absolute time of minute-of-year ``moy`` + ``ms``, in the year nearest the log time."""
-    if moy is None or not 0 <= moy <= 527040 or not -(1 << 62) < log_ns < (1 << 62):
+def _year_starts(log_ns: int) -> tuple[int, ...] | None:
+    """Starts (ns) of the year of ``log_ns`` and of the years before and after it."""
+    if not -(1 << 62) < log_ns < (1 << 62):
         return None
     try:
         y0 = _year_start_ns(log_ns)
@@ -142,6 +142,36 @@ def _moy_time(moy: int | None, ms: int | None, log_ns: int) -> int | None:
             if 1 <= year + dy <= 9998:
                 starts.append(int(_dt.datetime(year + dy, 1, 1, tzinfo=_dt.UTC).timestamp()) * NS)
     except (ValueError, OverflowError, OSError):
+        return None
+    return tuple(starts)
+
+
+class _YearCache:
+    """:func:`_year_starts` of the last year seen, reused for log times well inside it."""
+
+    def __init__(self) -> None:
+        self.lo = self.hi = 0
+        self.starts: tuple[int, ...] | None = None
+
+    def __call__(self, log_ns: int) -> tuple[int, ...] | None:
+        if self.lo <= log_ns < self.hi:
+            return self.starts
+        starts = _year_starts(log_ns)
+        if starts is not None and len(starts) == 3:
+            # one second inside the year's bounds: the float year of log_ns is the same
+            self.lo, self.hi = starts[0] + NS, starts[2] - NS
+            self.starts = starts
+        return starts
+
+
+def _moy_time(
+    moy: int | None, ms: int | None, log_ns: int, years: _YearCache | None = None
+) -> int | None:
+    """The absolute time of minute-of-year ``moy`` + ``ms``, in the year nearest the log time."""
+    if moy is None or not 0 <= moy <= 527040:
+        return None
+    starts = years(log_ns) if years is not None else _year_starts(log_ns)
+    if starts is None:
         return None
     off = moy * 60 * NS + (ms if ms is not None and 0 <= ms <= 60999 else 0) * 1_000_000
     return min((s + off for s in starts), key=lambda t: abs(t - log_ns))
@@ -173,18 +203,39 @@ def _movements(inter: Mapping[str, Any]) -> list[Any]:
     return states if isinstance(states, list) else []
 
 
+def _as_int(v: object) -> int | None:
+    """:func:`_int` with the common case (an int, not a bool) first."""
+    return v if type(v) is int else _int(v)
+
+
+def _mark(v: object) -> int:
+    """A TimeMark value: an int in range, else TM_UNKNOWN (missing, null, not a number)."""
+    v = v if type(v) is int else _int(v)
+    return TM_UNKNOWN if v is None or not -(1 << 62) < v < (1 << 62) else v
+
+
+def _is_map(v: object) -> bool:
+    return type(v) is dict or isinstance(v, Mapping)
+
+
 def decode_ode_messages(messages: list[Any], t_ns: I64) -> tuple[Columns, int, set[int]]:
     """Spat rows of parsed ODE messages at log times ``t_ns``.
 
-    Returns (columns, messages skipped, intersection ids seen).
+    Returns (columns, messages skipped, intersection ids seen). One pass over the messages
+    and their movements; phases, years and the common int case are looked up, not redone.
     """
     t_out: list[int] = []
     ref_out: list[int] = []
     groups: list[int] = []
     phases: list[str] = []
-    tms: list[tuple[int, int, int]] = []
+    mins: list[int] = []
+    maxs: list[int] = []
+    likes: list[int] = []
     skipped = 0
     ids: set[int] = set()
+    years = _YearCache()
+    phase_cache: dict[str, str] = {}
+    lim = 1 << 62
     for msg, log_t in zip(messages, np.asarray(t_ns, dtype=np.int64).tolist(), strict=True):
         data = _data(msg)
         if data is None:
@@ -192,62 +243,88 @@ def decode_ode_messages(messages: list[Any], t_ns: I64) -> tuple[Columns, int, s
             continue
         rows_before = len(groups)
         for inter in _intersections(data):
-            if not isinstance(inter, Mapping):
+            if not _is_map(inter):
                 continue
-            iid = _int(_get(inter, "id", "id"))
+            idv = inter.get("id")
+            iid = _as_int(idv.get("id")) if _is_map(idv) else None
             if iid is not None:
                 ids.add(iid)
-            moy = _int(inter.get("moy"))
+            moy = _as_int(inter.get("moy"))
             if moy is None:
-                moy = _int(data.get("timeStamp"))
-            ref = _moy_time(moy, _int(inter.get("timeStamp")), log_t)
+                moy = _as_int(data.get("timeStamp"))
+            ref = _moy_time(moy, _as_int(inter.get("timeStamp")), log_t, years)
             ref_t = log_t if ref is None else ref
             for mv in _movements(inter):
-                if not isinstance(mv, Mapping):
+                if not _is_map(mv):
                     continue
-                grp = _int(mv.get("signalGroup"))
-                events = _get(mv, "state_time_speed", "movementEventList")
+                grp = mv.get("signalGroup")
+                if type(grp) is not int:
+                    grp = _int(grp)
+                sts = mv.get("state_time_speed")
+                events = sts.get("movementEventList") if _is_map(sts) else None
                 if grp is None or not isinstance(events, list) or not events:
                     continue
                 ev = events[0]
-                if not isinstance(ev, Mapping):
+                if not _is_map(ev):
                     continue
                 timing = ev.get("timing")
-                marks = []
-                for key in ("minEndTime", "maxEndTime", "likelyTime"):
-                    v = _int(_get(timing, key)) if isinstance(timing, Mapping) else None
-                    marks.append(TM_UNKNOWN if v is None or not -(1 << 62) < v < (1 << 62) else v)
+                state = ev.get("eventState")
+                if type(state) is str:
+                    phase = phase_cache.get(state)
+                    if phase is None:
+                        phase = phase_cache[state] = phase_of(state)
+                else:
+                    phase = phase_of(state)
                 t_out.append(log_t)
                 ref_out.append(ref_t)
-                groups.append(grp if -(1 << 62) < grp < (1 << 62) else -1)
-                phases.append(phase_of(ev.get("eventState")))
-                tms.append((marks[0], marks[1], marks[2]))
+                groups.append(grp if -lim < grp < lim else -1)
+                phases.append(phase)
+                if _is_map(timing):
+                    a, b, c = (
+                        timing.get("minEndTime"),
+                        timing.get("maxEndTime"),
+                        timing.get("likelyTime"),
+                    )
+                    mins.append(a if type(a) is int and 0 <= a <= 36001 else _mark(a))
+                    maxs.append(b if type(b) is int and 0 <= b <= 36001 else _mark(b))
+                    likes.append(c if type(c) is int and 0 <= c <= 36001 else _mark(c))
+                else:
+                    mins.append(TM_UNKNOWN)
+                    maxs.append(TM_UNKNOWN)
+                    likes.append(TM_UNKNOWN)
         if len(groups) == rows_before:
             skipped += 1
     ref_a = np.array(ref_out, dtype=np.int64)
-    tm = np.array(tms, dtype=np.int64).reshape(-1, 3)
     cols: Columns = {
         "t_ns": np.array(t_out, dtype=np.int64),
         "signal_group": np.array(groups, dtype=np.int64),
         "phase": np.array(phases, dtype=np.str_) if phases else np.zeros(0, dtype="<U7"),
-        "min_end_ns": timemark_to_ns(tm[:, 0], ref_a),
-        "max_end_ns": timemark_to_ns(tm[:, 1], ref_a),
-        "likely_end_ns": timemark_to_ns(tm[:, 2], ref_a),
+        "min_end_ns": timemark_to_ns(np.array(mins, dtype=np.int64), ref_a),
+        "max_end_ns": timemark_to_ns(np.array(maxs, dtype=np.int64), ref_a),
+        "likely_end_ns": timemark_to_ns(np.array(likes, dtype=np.int64), ref_a),
     }
     return cols, skipped, ids
 
 
+@without_gc
 def _decode_batch(payloads: list[bytes], t_ns: I64) -> Columns:
-    msgs: list[Any] = []
+    """One orjson call over the batch (each payload alone only when one is unreadable),
+    with the garbage collector paused while the parsed messages are alive."""
     bad = 0
-    keep: list[int] = []
-    for i, p in enumerate(payloads):
-        try:
-            msgs.append(orjson.loads(p))
-            keep.append(i)
-        except orjson.JSONDecodeError:
-            bad += 1
-    cols, skipped, _ = decode_ode_messages(msgs, np.asarray(t_ns)[keep])
+    try:
+        msgs = loads_batch(payloads)
+        t_keep = np.asarray(t_ns)
+    except ValueError:
+        msgs = []
+        keep: list[int] = []
+        for i, p in enumerate(payloads):
+            try:
+                msgs.append(orjson.loads(p))
+                keep.append(i)
+            except orjson.JSONDecodeError:
+                bad += 1
+        t_keep = np.asarray(t_ns)[keep]
+    cols, skipped, _ = decode_ode_messages(msgs, t_keep)
     if bad + skipped:
         cols[SKIPPED_KEY] = np.array([bad + skipped], dtype=np.int64)
     return cols

@@ -1,0 +1,144 @@
+"""ODE SPaT decoding speed: messages per second of ``readers.ode_spat._decode_batch``.
+
+Messages are the real ODE messages of ``shared/data/real/ode_spat/SPATs.csv`` (8 movements,
+3.5 kB each) with their time templates filled in, else generated ones of the same shape
+(:func:`ode_message`), decoded in batches of 65,536 as the MCAP engine hands them over.
+Two settings: a fresh process, and with 3 million small live objects on the heap (as in
+an audit that holds decoded channels and its own state), where garbage-collector passes
+over the decoded messages cost the most.
+
+    .venv/bin/python benchmarks/ode_spat_bench.py [--messages 36000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import orjson
+
+REAL = Path("/work/shared/data/real/ode_spat/SPATs.csv")
+NS = 1_000_000_000
+T0 = 1_767_000_000 * NS
+
+
+def ode_message(i: int, t_ns: int, groups: int = 8) -> dict[str, Any]:
+    """One ODE SPaT message (OdeSpatPayload shape, as the ODE writes it) at log time t."""
+    moy, ms = divmod((t_ns - 1_767_225_600 * NS) // 1_000_000, 60_000)  # 2026-01-01 UTC
+    tenths = (t_ns // (NS // 10)) % 36_000
+    movements = []
+    for g in range(1, groups + 1):
+        phase = ("STOP_AND_REMAIN", "PROTECTED_MOVEMENT_ALLOWED", "PROTECTED_CLEARANCE")[
+            (i // 300 + g) % 3
+        ]
+        end = (tenths // 300 + 1) * 300 + g
+        movements.append(
+            {
+                "movementName": None,
+                "signalGroup": g,
+                "state_time_speed": {
+                    "movementEventList": [
+                        {
+                            "eventState": phase,
+                            "timing": {
+                                "startTime": None,
+                                "minEndTime": end % 36_000,
+                                "maxEndTime": (end + 20) % 36_000,
+                                "likelyTime": (end + 5) % 36_000,
+                                "confidence": None,
+                                "nextTime": None,
+                            },
+                            "speeds": None,
+                        }
+                    ]
+                },
+                "maneuverAssistList": None,
+            }
+        )
+    return {
+        "metadata": {
+            "logFileName": "",
+            "recordType": "spatTx",
+            "securityResultCode": "success",
+            "receivedMessageDetails": {"locationData": None, "rxSource": "NA"},
+            "payloadType": "us.dot.its.jpo.ode.model.OdeSpatPayload",
+            "serialId": {"streamId": "bench", "bundleSize": 1, "recordId": i},
+            "odeReceivedAt": "",
+            "schemaVersion": 6,
+            "spatSource": "V2X",
+            "originIp": "10.11.81.28",
+        },
+        "payload": {
+            "data": {
+                "timeStamp": int(moy),
+                "name": None,
+                "intersectionStateList": {
+                    "intersectionStatelist": [
+                        {
+                            "name": None,
+                            "id": {"region": None, "id": 12101},
+                            "revision": 0,
+                            "status": {"failureFlash": False, "off": False},
+                            "moy": int(moy),
+                            "timeStamp": int(ms),
+                            "states": {"movementList": movements},
+                            "maneuverAssistList": None,
+                        }
+                    ]
+                },
+            },
+            "dataType": "us.dot.its.jpo.ode.plugin.j2735.J2735SPAT",
+        },
+    }
+
+
+def payloads(n: int) -> tuple[list[bytes], np.ndarray]:
+    t = T0 + np.arange(n, dtype=np.int64) * (NS // 10)
+    if REAL.is_file():
+        lines = REAL.read_bytes().splitlines()
+        moy = str((T0 - 1_767_225_600 * NS) // (60 * NS) % 527_040).encode()
+        real = [
+            ln.split(b",", 2)[2]
+            .replace(b'"@MINUTE_OF_YEAR@"', moy)
+            .replace(b'"@MILLI_OF_MINUTE@"', b"1234")
+            for ln in lines
+        ]
+        return [real[i % len(real)] for i in range(n)], t
+    return [orjson.dumps(ode_message(i, int(x))) for i, x in enumerate(t.tolist())], t
+
+
+def rate(pl: list[bytes], t: np.ndarray, repeat: int = 3) -> tuple[float, int]:
+    from readers import ode_spat
+
+    best = float("inf")
+    rows = 0
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for i in range(0, len(pl), 65_536):
+            rows += len(ode_spat._decode_batch(pl[i : i + 65_536], t[i : i + 65_536])["t_ns"])
+        best = min(best, time.perf_counter() - t0)
+    return len(pl) / best, rows // repeat
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
+    ap.add_argument("--messages", type=int, default=36_000)
+    args = ap.parse_args(argv)
+    pl, t = payloads(args.messages)
+    size = sum(map(len, pl)) / len(pl)
+    fresh, rows = rate(pl, t)
+    heap = [(i, float(i)) for i in range(3_000_000)]  # live objects the collector walks
+    loaded, _ = rate(pl, t)
+    del heap
+    print(
+        f"{len(pl):,} messages ({size:,.0f} B each, {rows:,} rows): "
+        f"{fresh:,.0f} msg/s fresh, {loaded:,.0f} msg/s with 3M live objects"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
