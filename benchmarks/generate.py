@@ -15,6 +15,15 @@ Files (``--small`` makes tiny versions, for the CI smoke test):
   control as native ``erl_audit.*`` JSON channels (the reader's native factory takes them in
   any MCAP profile); the route in the ``erl_audit`` metadata record, with a straight east-
   going centerline from ``geo_origin`` so that x = s.
+- ``foreign_1h.mcap`` (+ ``foreign_1h.route.geojson``, ``foreign_1h.mapping.toml``): the same
+  drive as a foreign robot would record it, written independently of erl-audit's writers:
+  a curvy 2-D lane (a GeoJSON centerline of ``FOREIGN_VERTICES`` vertices with a stop bar
+  Point every 400 m), ROS 2 CDR ``/gnss/fix`` NavSatFix (lat/lon, 10 Hz), ``/odom``
+  Odometry (50 Hz) and ``/localization/lidar_pose`` PoseWithCovarianceStamped (ENU x/y,
+  10 Hz), a foxglove ``LocationFix`` JSON reference on ``/rtk/fix`` (10 Hz, the truth),
+  ODE SPaT JSON (``OdeSpatPayload``, 4 movements, 10 Hz) on ``/v2x/spat``, and JSON side
+  channels the mapping file names (belief on ``/ego/state`` at 50 Hz as x/y, lead on
+  ``/perception/lead``, control on ``/vehicle/mode``, 10 Hz).
 - ``heavy_own.mcap`` / ``heavy_mixed.mcap``: the native 1-hour drive plus a heavy topic the
   audit does not need (``/lidar/points``, 1 MiB incompressible blobs, about 2 GB in all):
   in ``heavy_own`` each blob sits in a chunk of its own, in ``heavy_mixed`` the blobs share
@@ -46,6 +55,8 @@ NS = 1_000_000_000
 T0 = 1_767_000_000 * NS
 GEO_ORIGIN = (42.2808, -83.7430, 260.0)  # Ann Arbor, for the ROS 2 file's lat/lon
 GENERATOR_VERSION = 2
+FOREIGN_VERSION = 1
+FOREIGN_VERTICES = 12_000
 
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
@@ -428,6 +439,330 @@ def write_ros2(log: DriveLog, path: Path) -> Path:
     return path
 
 
+# ---------------------------------------------------------------------- foreign log
+
+
+@dataclass(frozen=True)
+class Lane:
+    """A curvy 2-D lane: vertices (ENU, m) and their arc lengths; x grows monotonically
+    (the heading stays within ±52° of east), so the lane never crosses itself."""
+
+    xy: F64
+    s: F64
+
+    @classmethod
+    def make(cls, length_m: float, n_vertices: int) -> Lane:
+        s = np.linspace(0.0, length_m, n_vertices)
+        heading = 0.55 * np.sin(2 * np.pi * s / 730.0) + 0.35 * np.sin(2 * np.pi * s / 211.0)
+        ds = np.diff(s)
+        mid = 0.5 * (heading[1:] + heading[:-1])
+        xy = np.concatenate(
+            [[[0.0, 0.0]], np.cumsum(np.stack([np.cos(mid) * ds, np.sin(mid) * ds], 1), 0)]
+        )
+        seg = np.hypot(*np.diff(xy, axis=0).T)
+        return cls(xy, np.concatenate([[0.0], np.cumsum(seg)]))
+
+    def at(self, s_m: F64, lateral_m: F64 | float = 0.0) -> tuple[F64, F64, F64]:
+        """(x, y, heading) at arc length s, offset ``lateral_m`` to the left."""
+        k = np.clip(np.searchsorted(self.s, s_m, side="right") - 1, 0, len(self.s) - 2)
+        d = self.xy[k + 1] - self.xy[k]
+        ln = np.hypot(d[:, 0], d[:, 1])
+        f = (s_m - self.s[k]) / ln
+        x = self.xy[k, 0] + f * d[:, 0] - lateral_m * d[:, 1] / ln
+        y = self.xy[k, 1] + f * d[:, 1] + lateral_m * d[:, 0] / ln
+        return x, y, np.arctan2(d[:, 1], d[:, 0])
+
+
+def ode_spat_message(t_ns: int, group: int, phase: str, ends_ns: tuple[int, int, int]) -> bytes:
+    """An ODE ``OdeSpatPayload`` JSON message (the ODE's own field layout) at time t:
+    the signal group ahead with its phase and end times, three more groups held red."""
+    year0 = int(_year_start_s(t_ns)) * NS
+    moy, ms = divmod((t_ns - year0) // 1_000_000, 60_000)
+    hour = t_ns - t_ns % (3600 * NS)
+
+    def tm(e: int) -> int:
+        return int((e - hour) // (NS // 10)) % 36_000 if e > 0 else 36_001
+
+    state = "STOP_AND_REMAIN" if phase == "red" else "PROTECTED_MOVEMENT_ALLOWED"
+    movements = []
+    for g in range(1, 5):
+        st, mn, mx, lk = (
+            (state, *ends_ns) if g == group else ("STOP_AND_REMAIN", ends_ns[1], ends_ns[1], -1)
+        )
+        movements.append(
+            {
+                "movementName": None,
+                "signalGroup": g,
+                "state_time_speed": {
+                    "movementEventList": [
+                        {
+                            "eventState": st,
+                            "timing": {
+                                "startTime": None,
+                                "minEndTime": tm(mn),
+                                "maxEndTime": tm(mx),
+                                "likelyTime": tm(lk) if lk > 0 else None,
+                                "confidence": None,
+                                "nextTime": None,
+                            },
+                            "speeds": None,
+                        }
+                    ]
+                },
+                "maneuverAssistList": None,
+            }
+        )
+    msg = {
+        "metadata": {
+            "recordType": "spatTx",
+            "payloadType": "us.dot.its.jpo.ode.model.OdeSpatPayload",
+            "serialId": {"streamId": "bench", "bundleSize": 1, "recordId": int(moy)},
+            "schemaVersion": 6,
+            "spatSource": "V2X",
+            "originIp": "10.11.81.28",
+        },
+        "payload": {
+            "data": {
+                "timeStamp": int(moy),
+                "name": None,
+                "intersectionStateList": {
+                    "intersectionStatelist": [
+                        {
+                            "name": None,
+                            "id": {"region": None, "id": 12101},
+                            "revision": 0,
+                            "status": {"failureFlash": False, "off": False},
+                            "moy": int(moy),
+                            "timeStamp": int(ms),
+                            "states": {"movementList": movements},
+                            "maneuverAssistList": None,
+                        }
+                    ]
+                },
+            },
+            "dataType": "us.dot.its.jpo.ode.plugin.j2735.J2735SPAT",
+        },
+    }
+    return json.dumps(msg, separators=(",", ":")).encode()
+
+
+def _year_start_s(t_ns: int) -> float:
+    import datetime as dt
+
+    year = dt.datetime.fromtimestamp(t_ns / NS, tz=dt.UTC).year
+    return dt.datetime(year, 1, 1, tzinfo=dt.UTC).timestamp()
+
+
+FOREIGN_MAPPING = """# erl-audit mapping for the benchmark's foreign log (benchmarks/generate.py)
+[log]
+log_id = "bench-foreign-1h"
+vehicle_id = "bench-robot"
+
+[channels.belief]
+topic = "/ego/state"
+fields = { x_m = "pose.x", y_m = "pose.y" }
+
+[channels.lead]
+topic = "/perception/lead"
+fields = { gap_m = "range", lead_speed_mps = "target.speed", lead_accel_mps2 = "target.accel" }
+
+[channels.control]
+topic = "/vehicle/mode"
+fields = { mode = "mode", accel_cmd_mps2 = "cmd.accel" }
+"""
+
+
+def write_foreign(log: DriveLog, path: Path, n_vertices: int = FOREIGN_VERTICES) -> Path:
+    """The drive as a foreign robot records it (see the module doc); writes the route and
+    the mapping beside ``path``. Uses only mcap / mcap_ros2 writers and the json module."""
+    import pymap3d
+    from mcap_ros2.writer import Writer
+
+    lat0, lon0, h0 = GEO_ORIGIN
+    rng = np.random.default_rng(23)
+    odo, gnss, lidar = log["odometry"], log["gnss"], log["lidar"]
+    belief, spat, lead, ctl = log["belief"], log["spat"], log["lead"], log["control"]
+    route = log.meta.route
+    assert route is not None
+    length = float(max(gnss.f("s_m").max(), belief.f("s_m").max())) + 600.0
+    lane = Lane.make(length, n_vertices)
+
+    # route: centerline + stop bars as GeoJSON (lon, lat)
+    lat, lon, _ = pymap3d.enu2geodetic(lane.xy[:, 0], lane.xy[:, 1], 0.0, lat0, lon0, h0)
+    bars_s = np.array([b.s_m for b in route.stop_bars])
+    bx, by, _ = lane.at(bars_s)
+    blat, blon, _ = pymap3d.enu2geodetic(bx, by, 0.0, lat0, lon0, h0)
+    features: list[dict[str, Any]] = [
+        {
+            "type": "Feature",
+            "geometry": {
+                "type": "LineString",
+                "coordinates": np.round(np.stack([lon, lat], 1), 9).tolist(),
+            },
+            "properties": {"origin": [lat0, lon0, h0], "name": "bench lane"},
+        }
+    ]
+    for b, la, lo in zip(route.stop_bars, blat.tolist(), blon.tolist(), strict=True):
+        features.append(
+            {
+                "type": "Feature",
+                "geometry": {"type": "Point", "coordinates": [round(lo, 9), round(la, 9)]},
+                "properties": {
+                    "signal_group": b.signal_group,
+                    "intersection_id": b.intersection_id,
+                    "name": f"bar {b.intersection_id}",
+                },
+            }
+        )
+    route_path = path.with_name(path.stem + ".route.geojson")
+    route_path.write_text(json.dumps({"type": "FeatureCollection", "features": features}))
+    path.with_name(path.stem + ".mapping.toml").write_text(FOREIGN_MAPPING, encoding="utf-8")
+
+    # positions on the lane
+    gx, gy, _ = lane.at(gnss.f("s_m"), rng.normal(0.0, 0.8, len(gnss)))
+    g_lat, g_lon, _ = pymap3d.enu2geodetic(gx, gy, 0.0, lat0, lon0, h0)
+    lx, ly, lyaw = lane.at(lidar.f("s_m"), rng.normal(0.0, 0.15, len(lidar)))
+    ex, ey, _ = lane.at(belief.f("s_m"), rng.normal(0.0, 0.05, len(belief)))
+    t10 = gnss.t_ns
+    tx, ty, _ = lane.at(lidar.f("s_m"))  # the reference: the (unfaulted) LiDAR track
+    t_lat, t_lon, _ = pymap3d.enu2geodetic(tx, ty, 0.0, lat0, lon0, h0)
+    odo_x = np.concatenate([[0.0], np.cumsum(odo.f("speed_mps")[1:] * 0.02)])
+
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("wb") as fh:
+        w = Writer(fh)
+        schemas = {name: w.register_msgdef(name, text) for name, text in MSGDEFS.items()}
+        raw = w._writer
+        json_ch: dict[str, int] = {}
+        for topic, schema in (
+            ("/rtk/fix", "foxglove.LocationFix"),
+            ("/v2x/spat", "us.dot.its.jpo.ode.model.OdeSpatPayload"),
+            ("/ego/state", "robot_msgs/EgoState"),
+            ("/perception/lead", "robot_msgs/LeadTarget"),
+            ("/vehicle/mode", "robot_msgs/DriveMode"),
+        ):
+            sid = raw.register_schema(schema, "jsonschema", b"{}")
+            json_ch[topic] = raw.register_channel(topic, "json", sid, {})
+        # (t, stream, row), stream order: odom, gnss, lidar, truth, spat, belief, lead, control
+        streams = [
+            odo.t_ns,
+            t10,
+            lidar.t_ns,
+            lidar.t_ns,
+            spat.t_ns,
+            belief.t_ns,
+            lead.t_ns,
+            ctl.t_ns,
+        ]
+        keys = np.concatenate(
+            [np.stack([t, np.full(len(t), k), np.arange(len(t))], 1) for k, t in enumerate(streams)]
+        )
+        keys = keys[np.lexsort((keys[:, 2], keys[:, 1], keys[:, 0]))].tolist()
+        ou, ox, otl = odo.f("speed_mps").tolist(), odo_x.tolist(), odo.t_ns.tolist()
+        glat, glon, gval = g_lat.tolist(), g_lon.tolist(), gnss["valid"].tolist()
+        hacc = gnss.f("h_acc_m").tolist()
+        lxl, lyl, lyawl, lval = lx.tolist(), ly.tolist(), lyaw.tolist(), lidar["valid"].tolist()
+        tlat, tlon = t_lat.tolist(), t_lon.tolist()
+        exl, eyl = ex.tolist(), ey.tolist()
+        sg, sph = spat["signal_group"].tolist(), spat["phase"].tolist()
+        smin, smax, slk = (spat[c].tolist() for c in ("min_end_ns", "max_end_ns", "likely_end_ns"))
+        gap, lsp, lac = (lead.f(c).tolist() for c in ("gap_m", "lead_speed_mps", "lead_accel_mps2"))
+        mode, acmd = ctl["mode"].tolist(), ctl.f("accel_cmd_mps2").tolist()
+        cov36 = [0.0] * 36
+        write, add = w.write_message, raw.add_message
+        dumps = json.dumps
+        for t, k, r in keys:
+            if k == 0:
+                msg: dict[str, Any] = {
+                    "header": {"stamp": _stamp(otl[r]), "frame_id": "odom"},
+                    "child_frame_id": "base_link",
+                    "pose": {
+                        "pose": {"position": {"x": ox[r], "y": 0.0, "z": 0.0}},
+                        "covariance": cov36,
+                    },
+                    "twist": {
+                        "twist": {
+                            "linear": {"x": ou[r], "y": 0.0, "z": 0.0},
+                            "angular": {"x": 0.0, "y": 0.0, "z": 0.0},
+                        },
+                        "covariance": cov36,
+                    },
+                }
+                write("/odom", schemas["nav_msgs/msg/Odometry"], msg, log_time=t, sequence=r)
+            elif k == 1:
+                var = hacc[r] ** 2
+                msg = {
+                    "header": {"stamp": _stamp(t), "frame_id": "gnss"},
+                    "status": {"status": 0 if gval[r] else -1, "service": 1},
+                    "latitude": glat[r],
+                    "longitude": glon[r],
+                    "altitude": h0,
+                    "position_covariance": [var, 0.0, 0.0, 0.0, var, 0.0, 0.0, 0.0, 4 * var],
+                    "position_covariance_type": 2,
+                }
+                write(
+                    "/gnss/fix", schemas["sensor_msgs/msg/NavSatFix"], msg, log_time=t, sequence=r
+                )
+            elif k == 2:
+                if not lval[r]:
+                    continue
+                half = lyawl[r] / 2
+                msg = {
+                    "header": {"stamp": _stamp(t), "frame_id": "map"},
+                    "pose": {
+                        "pose": {
+                            "position": {"x": lxl[r], "y": lyl[r], "z": 0.0},
+                            "orientation": {
+                                "x": 0.0,
+                                "y": 0.0,
+                                "z": float(np.sin(half)),
+                                "w": float(np.cos(half)),
+                            },
+                        },
+                        "covariance": [0.06] + [0.0] * 6 + [0.06] + [0.0] * 28,
+                    },
+                }
+                write(
+                    "/localization/lidar_pose",
+                    schemas["geometry_msgs/msg/PoseWithCovarianceStamped"],
+                    msg,
+                    log_time=t,
+                    sequence=r,
+                )
+            else:
+                if k == 3:
+                    topic = "/rtk/fix"
+                    data = dumps(
+                        {
+                            "timestamp": _stamp(t),
+                            "frame_id": "rtk",
+                            "latitude": tlat[r],
+                            "longitude": tlon[r],
+                            "altitude": h0,
+                            "position_covariance": [0.0004, 0, 0, 0, 0.0004, 0, 0, 0, 0.001],
+                            "position_covariance_type": 2,
+                        }
+                    ).encode()
+                elif k == 4:
+                    topic = "/v2x/spat"
+                    data = ode_spat_message(t, sg[r], sph[r], (smin[r], smax[r], slk[r]))
+                elif k == 5:
+                    topic = "/ego/state"
+                    data = dumps({"stamp": t, "pose": {"x": exl[r], "y": eyl[r]}}).encode()
+                elif k == 6:
+                    topic = "/perception/lead"
+                    data = dumps(
+                        {"range": gap[r], "target": {"speed": lsp[r], "accel": lac[r]}}
+                    ).encode()
+                else:
+                    topic = "/vehicle/mode"
+                    data = dumps({"mode": mode[r], "cmd": {"accel": acmd[r]}}).encode()
+                add(channel_id=json_ch[topic], log_time=t, publish_time=t, sequence=r, data=data)
+        w.finish()  # type: ignore[no-untyped-call]
+    tmp.replace(path)
+    return path
+
+
 def _read_messages(path: Path) -> list[tuple[str, int, bytes]]:
     from mcap.reader import make_reader
 
@@ -495,6 +830,13 @@ class DataSet:
     heavy_mixed: Path
     seconds: float
     heavy_topic: str = "/lidar/points"
+    foreign: Path | None = None
+
+    def foreign_options(self) -> tuple[Path, Path]:
+        """(mapping, route) files of the foreign log."""
+        assert self.foreign is not None
+        f = self.foreign
+        return f.with_name(f.stem + ".mapping.toml"), f.with_name(f.stem + ".route.geojson")
 
 
 def _cached(
@@ -518,6 +860,7 @@ def ensure(
     small: bool = False,
     force: bool = False,
     heavy: bool = True,
+    foreign: bool = True,
     say: Callable[[str], None] = print,
 ) -> DataSet:
     """Generate (or reuse) the benchmark files in ``data``; returns their paths."""
@@ -530,6 +873,7 @@ def ensure(
         heavy_own=data / f"{pre}heavy_own.mcap",
         heavy_mixed=data / f"{pre}heavy_mixed.mcap",
         seconds=sizes.seconds,
+        foreign=data / f"{pre}foreign_1h.mcap",
     )
     log: list[DriveLog] = []
 
@@ -540,6 +884,16 @@ def ensure(
 
     _cached(paths.native, sizes.tag, lambda: write_native(the_log(), paths.native), force, say)
     _cached(paths.ros2, sizes.tag, lambda: write_ros2(the_log(), paths.ros2), force, say)
+    if foreign:
+        fpath = paths.foreign
+        assert fpath is not None
+        _cached(
+            fpath,
+            f"{sizes.tag}_f{FOREIGN_VERSION}_{FOREIGN_VERTICES}",
+            lambda: write_foreign(the_log(), fpath),
+            force,
+            say,
+        )
     if heavy:
         for path, own in ((paths.heavy_own, True), (paths.heavy_mixed, False)):
             _cached(

@@ -113,10 +113,20 @@ def audit_json_hash(path: Path) -> str:
     return hashlib.sha256(canon.encode()).hexdigest()
 
 
+def sidecars(path: Path) -> dict[str, Path]:
+    """The mapping and route files written beside a generated foreign log, if any."""
+    out = {}
+    for key, suffix in (("mapping", ".mapping.toml"), ("route", ".route.geojson")):
+        f = path.with_name(path.stem + suffix)
+        if f.is_file():
+            out[key] = f
+    return out
+
+
 def _open(path: Path) -> Any:
     import readers
 
-    return readers.open_log(path)
+    return readers.open_log(path, **sidecars(path))
 
 
 def _op_raw(path: Path, out: Path, info: dict[str, Any]) -> Callable[[], None]:
@@ -849,7 +859,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--results", type=Path, default=None, help="write the Markdown here")
     ap.add_argument("--profile", choices=sorted(OPS), help="cProfile one path and print the top")
     ap.add_argument(
-        "--file", default="native", choices=["native", "ros2", "heavy_own", "heavy_mixed"]
+        "--file",
+        default="native",
+        choices=["native", "ros2", "heavy_own", "heavy_mixed", "foreign"],
+    )
+    ap.add_argument(
+        "--whole",
+        action="store_true",
+        help="whole-process timings on the foreign log (alternating runs), to RESULTS.md",
+    )
+    ap.add_argument("--rounds", type=int, default=3, help="--whole: alternating rounds")
+    ap.add_argument("--naive-rounds", type=int, default=1, help="--whole: naive script runs")
+    ap.add_argument(
+        "--before",
+        default=None,
+        help="--whole: also time the audit of this git ref's whole tree (A/B), and check "
+        "that its audit.json is identical",
     )
     ap.add_argument("--child", nargs=2, metavar=("OP", "FILE"), help=argparse.SUPPRESS)
     ap.add_argument("--out", type=Path, help=argparse.SUPPRESS)
@@ -863,6 +888,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.profile:
         return profile(args)
+    if args.whole:
+        import whole
+
+        return whole.main(args)
     res = run_all(args)
     print_ratios(res)
     text = results_markdown(res)
@@ -878,7 +907,12 @@ def profile(args: argparse.Namespace, top: int = 25) -> int:
 
     import generate
 
-    ds = generate.ensure(args.data, small=args.small, heavy=args.file.startswith("heavy"))
+    ds = generate.ensure(
+        args.data,
+        small=args.small,
+        heavy=args.file.startswith("heavy"),
+        foreign=args.file == "foreign",
+    )
     path = Path(getattr(ds, args.file))
     with tempfile.TemporaryDirectory() as tmp:
         prof = Path(tmp) / "prof.out"

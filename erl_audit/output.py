@@ -127,13 +127,40 @@ def write_audit_json(result: AuditResult, path: str | Path) -> Path:
     return p
 
 
+def arrow_array(values: Any) -> pa.Array:
+    """The Arrow array ``pa.array`` makes of a 1-D numpy array, built from its buffers.
+
+    ``pa.array`` (and ``pa.table``) import pandas on first use to check for pandas types
+    (~0.5 s of start-up); numbers, bools and strings are laid out here instead. Anything
+    else goes through ``pa.array``.
+    """
+    v = np.asarray(values)
+    n = len(v)
+    if v.ndim == 1 and v.dtype.kind in "iuf":
+        data = np.ascontiguousarray(v)
+        return pa.Array.from_buffers(pa.from_numpy_dtype(v.dtype), n, [None, pa.py_buffer(data)])
+    if v.ndim == 1 and v.dtype.kind == "b":
+        bits = np.packbits(v, bitorder="little")
+        return pa.Array.from_buffers(pa.bool_(), n, [None, pa.py_buffer(bits)])
+    if v.ndim == 1 and v.dtype.kind == "U":
+        encoded = [x.encode() for x in v.tolist()]
+        ends = np.cumsum([len(b) for b in encoded], dtype=np.int64)
+        if not len(ends) or ends[-1] < 2**31:
+            offsets = np.concatenate([[0], ends]).astype(np.int32)
+            return pa.Array.from_buffers(
+                pa.string(), n, [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(encoded))]
+            )
+    return pa.array(v)
+
+
 def timeline_table(result: AuditResult) -> pa.Table:
-    cols = {name: pa.array(np.asarray(v)) for name, v in result.timeline.items()}
+    names = list(result.timeline.names)
+    arrays = [arrow_array(result.timeline[name]) for name in names]
     meta = {
         b"erl_audit.schema_version": SCHEMA_VERSION.encode(),
         b"log_id": result.log.meta.log_id.encode(),
     }
-    return pa.table(cols).replace_schema_metadata(meta)
+    return pa.Table.from_arrays(arrays, names=names).replace_schema_metadata(meta)
 
 
 def write_timeline_parquet(result: AuditResult, path: str | Path) -> Path:
