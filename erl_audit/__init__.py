@@ -6,12 +6,41 @@ Names with a leading underscore are private and may change without notice.
 
 from __future__ import annotations
 
-from erl_audit.config import AuditConfig
-from erl_audit.errors import ErlAuditError
-from erl_audit.model import DriveLog, LogMeta, Plan, QualityIssue, Route, StopBar, Table
-from erl_audit.result import AuditResult, Finding
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from erl_audit.config import AuditConfig
+    from erl_audit.errors import ErlAuditError
+    from erl_audit.model import DriveLog, LogMeta, Plan, QualityIssue, Route, StopBar, Table
+    from erl_audit.result import AuditResult, Finding
 
 __version__ = "0.1.0"
+
+#: The public names, imported on first use (``erl-audit --version`` needs none of numpy).
+_LAZY = {
+    "AuditConfig": "erl_audit.config",
+    "ErlAuditError": "erl_audit.errors",
+    "DriveLog": "erl_audit.model",
+    "LogMeta": "erl_audit.model",
+    "Plan": "erl_audit.model",
+    "QualityIssue": "erl_audit.model",
+    "Route": "erl_audit.model",
+    "StopBar": "erl_audit.model",
+    "Table": "erl_audit.model",
+    "AuditResult": "erl_audit.result",
+    "Finding": "erl_audit.result",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'erl_audit' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "AuditConfig",
