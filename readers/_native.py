@@ -432,7 +432,7 @@ def loads_batch(payloads: list[bytes]) -> list[Any]:
 def get_path(obj: Any, *path: str) -> Any:
     """``obj[p0][p1]…`` through nested mappings, or None where the path breaks."""
     for p in path:
-        if not isinstance(obj, Mapping):
+        if type(obj) is not dict and not isinstance(obj, Mapping):  # a dict: no ABC check
             return None
         obj = obj.get(p)
     return obj

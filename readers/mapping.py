@@ -331,7 +331,7 @@ def convert_units(cols: Columns, units: Mapping[str, str], where: str) -> Column
 
 def _path_get(obj: Any, path: tuple[str, ...]) -> Any:
     for part in path:
-        if isinstance(obj, Mapping):
+        if type(obj) is dict or isinstance(obj, Mapping):  # a dict first: no ABC check
             obj = obj.get(part)
         elif isinstance(obj, list) and part.lstrip("-").isdigit():
             i = int(part)

@@ -182,6 +182,11 @@ _get = get_path
 
 def _data(msg: Any) -> Mapping[str, Any] | None:
     """The J2735 SPAT object of an ODE message, a payload, or a bare data object."""
+    if type(msg) is dict:  # the usual ODE message, without ABC checks
+        payload = msg.get("payload")
+        d = payload.get("data") if type(payload) is dict else None
+        if type(d) is dict and type(d.get("intersectionStateList")) in (dict, list):
+            return d
     for path in (("payload", "data"), ("data",), ()):
         d = _get(msg, *path) if path else msg
         if isinstance(d, Mapping) and isinstance(d.get("intersectionStateList"), Mapping | list):
@@ -191,14 +196,14 @@ def _data(msg: Any) -> Mapping[str, Any] | None:
 
 def _intersections(data: Mapping[str, Any]) -> list[Any]:
     lst = data.get("intersectionStateList")
-    if isinstance(lst, Mapping):
+    if type(lst) is dict or isinstance(lst, Mapping):
         lst = lst.get("intersectionStatelist", lst.get("intersectionState"))
     return lst if isinstance(lst, list) else []
 
 
 def _movements(inter: Mapping[str, Any]) -> list[Any]:
     states = inter.get("states")
-    if isinstance(states, Mapping):
+    if type(states) is dict or isinstance(states, Mapping):
         states = states.get("movementList", states.get("movementState"))
     return states if isinstance(states, list) else []
 
@@ -255,17 +260,21 @@ def decode_ode_messages(messages: list[Any], t_ns: I64) -> tuple[Columns, int, s
             ref = _moy_time(moy, _as_int(inter.get("timeStamp")), log_t, years)
             ref_t = log_t if ref is None else ref
             for mv in _movements(inter):
-                if not _is_map(mv):
+                if type(mv) is not dict and not isinstance(mv, Mapping):
                     continue
                 grp = mv.get("signalGroup")
                 if type(grp) is not int:
                     grp = _int(grp)
                 sts = mv.get("state_time_speed")
-                events = sts.get("movementEventList") if _is_map(sts) else None
+                events = (
+                    sts.get("movementEventList")
+                    if type(sts) is dict or isinstance(sts, Mapping)
+                    else None
+                )
                 if grp is None or not isinstance(events, list) or not events:
                     continue
                 ev = events[0]
-                if not _is_map(ev):
+                if type(ev) is not dict and not isinstance(ev, Mapping):
                     continue
                 timing = ev.get("timing")
                 state = ev.get("eventState")
@@ -279,7 +288,7 @@ def decode_ode_messages(messages: list[Any], t_ns: I64) -> tuple[Columns, int, s
                 ref_out.append(ref_t)
                 groups.append(grp if -lim < grp < lim else -1)
                 phases.append(phase)
-                if _is_map(timing):
+                if type(timing) is dict or isinstance(timing, Mapping):
                     a, b, c = (
                         timing.get("minEndTime"),
                         timing.get("maxEndTime"),
