@@ -134,17 +134,20 @@ def main(args: argparse.Namespace) -> int:
                 str(out),
             ]
 
+        # run from a neutral folder: ``python -c`` puts the working directory first on
+        # sys.path, ahead of PYTHONPATH, so running from the repo would shadow "before"
+        cwd = tmp
         cmds: dict[str, tuple[list[str], dict[str, str], Path]] = {
-            "raw": ([py, "-c", RAW, str(log)], dict(os.environ), REPO),
-            "audit": (audit_cmd("audit"), envs["audit"], REPO),
+            "raw": ([py, "-c", RAW, str(log)], dict(os.environ), cwd),
+            "audit": (audit_cmd("audit"), envs["audit"], cwd),
             "naive": (
                 [py, str(HERE / "run.py"), "--child", "naive", str(log), "--out", str(tmp)],
                 envs["audit"],
-                REPO,
+                cwd,
             ),
         }
         if "audit_before" in trees:
-            cmds["audit_before"] = (audit_cmd("audit_before"), envs["audit_before"], REPO)
+            cmds["audit_before"] = (audit_cmd("audit_before"), envs["audit_before"], cwd)
         runs = {k: Runs(k) for k in cmds}
         load0 = _load()
         print(f"foreign log {log.name} ({log.stat().st_size / 1e6:.1f} MB), load {load0}")

@@ -360,7 +360,7 @@ def _json_fields_decode(
     out: Columns = {"t_ns": t_ns}
     for col, path in fields.items():
         parts = tuple(path.split("."))
-        vals = [_path_get(r, parts) for r in rows]
+        vals = _path_values(rows, parts)
         cs = spec.column(col)
         kind = cs.kind if cs is not None else "float"
         if kind == "str":
@@ -372,8 +372,33 @@ def _json_fields_decode(
             ok = np.isfinite(nums)
             out[col] = np.where(ok, nums, -1).astype(np.int64)
         else:
-            out[col] = np.array([_as_number(v) for v in vals], dtype=np.float64)
+            out[col] = _numbers(vals)
     return out
+
+
+def _path_values(rows: list[Any], parts: tuple[str, ...]) -> list[Any]:
+    """``_path_get`` of every row; plain subscripts first (every row a dict down the path),
+    the general walk when one row is not."""
+    try:
+        if len(parts) == 1:
+            (a,) = parts
+            return [r[a] for r in rows]
+        if len(parts) == 2:
+            a, b = parts
+            return [r[a][b] for r in rows]
+        if len(parts) == 3:
+            a, b, c = parts
+            return [r[a][b][c] for r in rows]
+    except (KeyError, TypeError, IndexError):
+        pass
+    return [_path_get(r, parts) for r in rows]
+
+
+def _numbers(vals: list[Any]) -> npt.NDArray[np.float64]:
+    """``_as_number`` of every value; one numpy conversion when all are floats."""
+    if all(type(v) is float for v in vals):
+        return np.array(vals, dtype=np.float64)
+    return np.array([_as_number(v) for v in vals], dtype=np.float64)
 
 
 def _ros_fields_decode(

@@ -315,14 +315,36 @@ def decode_ode_messages(messages: list[Any], t_ns: I64) -> tuple[Columns, int, s
     return cols, skipped, ids
 
 
+#: Messages parsed at once: bounds the memory of the parsed JSON (an ODE message of 3.5 kB
+#: becomes ~30 kB of Python objects) while keeping one orjson call per sub-batch.
+SUB_BATCH = 2048
+
+
 @without_gc
 def _decode_batch(payloads: list[bytes], t_ns: I64) -> Columns:
-    """One orjson call over the batch (each payload alone only when one is unreadable),
-    with the garbage collector paused while the parsed messages are alive."""
+    """One orjson call per sub-batch of :data:`SUB_BATCH` messages (each payload alone only
+    in a sub-batch where one is unreadable), with the garbage collector paused while the
+    parsed messages are alive; their rows are concatenated."""
+    t_all = np.asarray(t_ns)
+    parts: list[Columns] = []
+    lost = 0
+    for i in range(0, len(payloads), SUB_BATCH):
+        cols, n_lost = _decode_sub(payloads[i : i + SUB_BATCH], t_all[i : i + SUB_BATCH])
+        parts.append(cols)
+        lost += n_lost
+    full = [p for p in parts if len(p["t_ns"])] or parts[:1]
+    # (empty parts left out: their "<U7" phase would widen the strings' dtype)
+    out = full[0] if len(full) == 1 else {k: np.concatenate([p[k] for p in full]) for k in full[0]}
+    if lost:
+        out[SKIPPED_KEY] = np.array([lost], dtype=np.int64)
+    return out
+
+
+def _decode_sub(payloads: list[bytes], t_ns: I64) -> tuple[Columns, int]:
     bad = 0
     try:
         msgs = loads_batch(payloads)
-        t_keep = np.asarray(t_ns)
+        t_keep = t_ns
     except ValueError:
         msgs = []
         keep: list[int] = []
@@ -332,11 +354,9 @@ def _decode_batch(payloads: list[bytes], t_ns: I64) -> Columns:
                 keep.append(i)
             except orjson.JSONDecodeError:
                 bad += 1
-        t_keep = np.asarray(t_ns)[keep]
+        t_keep = t_ns[keep]
     cols, skipped, _ = decode_ode_messages(msgs, t_keep)
-    if bad + skipped:
-        cols[SKIPPED_KEY] = np.array([bad + skipped], dtype=np.int64)
-    return cols
+    return cols, bad + skipped
 
 
 def ode_spat_factory(channel: McapChannel) -> ChannelDecoder | None:

@@ -137,6 +137,17 @@ def test_real_messages_as_published_and_filled_in() -> None:
     assert got[SKIPPED_KEY].tolist() == [1]
 
 
+def test_sub_batches_join_to_the_same_columns(monkeypatch: pytest.MonkeyPatch) -> None:
+    raw = _real_payloads()
+    t = np.arange(len(raw) * 3, dtype=np.int64) * (NS // 10)
+    batch = [*raw, b"{broken", *raw, b"[]", *raw][: len(t)]
+    monkeypatch.setattr(ode_spat, "SUB_BATCH", 7)
+    got = assert_same(batch, t)
+    assert got[SKIPPED_KEY].tolist() == [2]
+    only_bad = [b"{broken"] * 9 + raw[:3]  # the first sub-batches yield no rows at all
+    assert_same(only_bad, t[: len(only_bad)])
+
+
 def test_gc_state_restored() -> None:
     raw = _real_payloads()
     assert gc.isenabled()
