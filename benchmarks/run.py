@@ -873,7 +873,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--before",
         default=None,
-        help="--whole: also time the audit of this git ref's whole tree (A/B), and check "
+        help="--whole: also time the audit of this git ref's whole tree (or of a folder holding "
+        "one) (A/B), and check "
         "that its audit.json is identical",
     )
     ap.add_argument("--child", nargs=2, metavar=("OP", "FILE"), help=argparse.SUPPRESS)

@@ -98,7 +98,9 @@ def main(args: argparse.Namespace) -> int:
         tmp = Path(tmp_s)
         envs: dict[str, dict[str, str]] = {}
         trees: dict[str, Path] = {"audit": REPO}
-        if args.before:
+        if args.before and Path(args.before).is_dir():  # an extracted tree
+            trees["audit_before"] = Path(args.before).resolve()
+        elif args.before:
             before = tmp / "before"
             before.mkdir()
             archive = subprocess.run(
