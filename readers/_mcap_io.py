@@ -105,7 +105,7 @@ _DATA_END_LEN = 13  # a DataEnd record: opcode, length, data-section crc
 _MESSAGE_INDEX_HEAD = 15  # a MessageIndex record without entries; each entry is 16 bytes
 
 #: Messages held per channel before they are decoded into columns (bounds memory).
-BATCH = 65_536
+BATCH = 16_384
 #: Largest chunk this reader will decompress (a garbage size must not allocate gigabytes).
 MAX_CHUNK_BYTES = 1 << 31
 _INT64_MAX = int(np.iinfo(np.int64).max)
@@ -179,6 +179,8 @@ class ChannelDecoder:
     channel: str  # the DriveLog channel (a key of erl_audit.model.CHANNELS)
     decode: BatchDecode
     name: str = ""  # e.g. "erl_audit json", for the manifest
+    #: messages held before a decode call (large messages: fewer, to bound memory)
+    batch: int = BATCH
 
 
 DecoderFactory = Callable[[McapChannel], ChannelDecoder | None]
@@ -830,7 +832,7 @@ class _Scan:
 
     def _flush_full(self) -> None:
         for cid, (_, times) in self.pend.items():
-            if len(times) >= BATCH:
+            if len(times) >= self.decoders[cid].batch:
                 self._flush(cid)
 
     # ------------------------------------------------------------------ chunks

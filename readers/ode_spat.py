@@ -368,7 +368,7 @@ def ode_spat_factory(channel: McapChannel) -> ChannelDecoder | None:
     if name.startswith("erl_audit."):
         return None
     if "spat" in name.lower() or "spat" in channel.topic.lower():
-        return ChannelDecoder("spat", _decode_batch, "ode spat json")
+        return ChannelDecoder("spat", _decode_batch, "ode spat json", batch=SUB_BATCH)
     return None
 
 
