@@ -6,28 +6,45 @@ Names with a leading underscore are private and may change without notice.
 
 from __future__ import annotations
 
+import importlib
 from typing import TYPE_CHECKING, Any
 
-from erl_audit.config import AuditConfig
-from erl_audit.errors import ErlAuditError
-from erl_audit.model import DriveLog, LogMeta, Plan, QualityIssue, Route, StopBar, Table
-from erl_audit.result import AuditResult, Finding
+if TYPE_CHECKING:
+    from erl_audit.config import AuditConfig
+    from erl_audit.errors import ErlAuditError
+    from erl_audit.model import DriveLog, LogMeta, Plan, QualityIssue, Route, StopBar, Table
+    from erl_audit.result import AuditResult, Finding
 
 if TYPE_CHECKING:
     from erl_audit.engine import audit
 
 __version__ = "0.1.0"
 
+#: The public names, imported on first use (``erl-audit --version`` needs none of numpy).
+_LAZY = {
+    "AuditConfig": "erl_audit.config",
+    "ErlAuditError": "erl_audit.errors",
+    "DriveLog": "erl_audit.model",
+    "LogMeta": "erl_audit.model",
+    "Plan": "erl_audit.model",
+    "QualityIssue": "erl_audit.model",
+    "Route": "erl_audit.model",
+    "StopBar": "erl_audit.model",
+    "Table": "erl_audit.model",
+    "AuditResult": "erl_audit.result",
+    "Finding": "erl_audit.result",
+    "audit": "erl_audit.engine",
+}
 
-if not TYPE_CHECKING:  # mypy sees the import above, so a mistyped name is still an error
+if not TYPE_CHECKING:  # mypy sees the imports above, so a mistyped name is still an error
 
     def __getattr__(name: str) -> Any:
-        """``erl_audit.audit`` loads the monitor on first use: ``import erl_audit`` stays cheap."""
-        if name == "audit":
-            from erl_audit.engine import audit
-
-            return audit
-        raise AttributeError(f"module 'erl_audit' has no attribute {name!r}")
+        module = _LAZY.get(name)
+        if module is None:
+            raise AttributeError(f"module 'erl_audit' has no attribute {name!r}")
+        value = getattr(importlib.import_module(module), name)
+        globals()[name] = value
+        return value
 
 
 __all__ = [

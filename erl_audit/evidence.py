@@ -27,6 +27,7 @@ import numpy.typing as npt
 import pyarrow as pa
 
 from erl_audit import monitor as m
+from erl_audit.arrow import arrow_array
 from erl_audit.config import AuditConfig
 from erl_audit.model import NO_TIME, DriveLog, Plan, QualityIssue, StopBar, Table
 
@@ -289,13 +290,14 @@ def evidence_table(ev: Evidence) -> pa.Table:
     cols = {}
     for name in EVIDENCE_COLUMNS:
         v = ev.samples[name]
-        cols[name] = pa.array(v, type=pa.string()) if name in ("series", "phase") else pa.array(v)
+        cols[name] = arrow_array(np.asarray(v).astype(str) if name in ("series", "phase") else v)
     meta = {
         b"erl_audit.schema_version": EVIDENCE_SCHEMA_VERSION.encode(),
         b"log_id": ev.log_id.encode(),
         b"erl_audit.evidence": json.dumps(_static(ev), ensure_ascii=False).encode(),
     }
-    return pa.table(cols).replace_schema_metadata(meta)
+    table = pa.Table.from_arrays(list(cols.values()), names=list(cols))
+    return table.replace_schema_metadata(meta)
 
 
 def evidence_from_table(table: pa.Table) -> Evidence:

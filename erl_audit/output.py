@@ -19,6 +19,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from erl_audit.arrow import arrow_array
 from erl_audit.evidence import evidence_table
 from erl_audit.result import ApproachResult, AuditResult, DriveMetrics, Finding
 
@@ -167,12 +168,13 @@ def write_audit_json(result: AuditResult, path: str | Path) -> Path:
 
 
 def timeline_table(result: AuditResult) -> pa.Table:
-    cols = {name: pa.array(np.asarray(v)) for name, v in result.timeline.items()}
+    names = list(result.timeline.names)
+    arrays = [arrow_array(result.timeline[name]) for name in names]
     meta = {
         b"erl_audit.schema_version": SCHEMA_VERSION.encode(),
         b"log_id": result.log_id.encode(),
     }
-    return pa.table(cols).replace_schema_metadata(meta)
+    return pa.Table.from_arrays(arrays, names=names).replace_schema_metadata(meta)
 
 
 def write_timeline_parquet(result: AuditResult, path: str | Path) -> Path:

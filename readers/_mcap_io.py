@@ -113,9 +113,6 @@ from readers.plugin import (
     McapSchema,
 )
 
-#: Messages held per channel before they are decoded into columns (bounds memory).
-BATCH = 65_536
-
 #: Largest chunk this reader will decompress (a garbage size must not allocate gigabytes).
 MAX_CHUNK_BYTES = 1 << 31
 _INT64_MAX = int(np.iinfo(np.int64).max)
@@ -457,7 +454,7 @@ class _Scan:
 
     def _flush_full(self) -> None:
         for cid, (_, times) in self.pend.items():
-            if len(times) >= BATCH:
+            if len(times) >= self.decoders[cid].batch:
                 self._flush(cid)
 
     # ------------------------------------------------------------------ chunks

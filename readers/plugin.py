@@ -34,6 +34,9 @@ DECODE_ERRORS: tuple[type[BaseException], ...] = (
     struct.error,
 )
 
+#: Messages held per channel before they are decoded into columns (bounds memory).
+BATCH = 16_384
+
 Columns = dict[str, npt.NDArray[Any]]
 I64 = npt.NDArray[np.int64]
 
@@ -75,6 +78,8 @@ class ChannelDecoder:
     channel: str  # the DriveLog channel (a key of erl_audit.model.CHANNELS)
     decode: BatchDecode
     name: str = ""  # e.g. "erl_audit json", for the manifest
+    #: messages held before a decode call (large messages: fewer, to bound memory)
+    batch: int = BATCH
 
 
 DecoderFactory = Callable[[McapChannel], ChannelDecoder | None]
