@@ -16,16 +16,26 @@ import sys
 import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
-from erl_audit.app.exit_codes import EXIT_FINDINGS, EXIT_INPUT, EXIT_INTERNAL, EXIT_OK
+from erl_audit.app.exit_codes import (
+    EXIT_FINDINGS,
+    EXIT_INCOMPLETE,
+    EXIT_INPUT,
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+)
 from erl_audit.app.pipeline import (
     AuditOptions,
     find_logs,
     load_config,
     open_log,
     process_log,
+    staged_summary,
 )
 from erl_audit.app.sweep import cmd_sweep
+from erl_audit.app.terminal import say
 from erl_audit.errors import ErlAuditError, UsageError
 from erl_audit.summary import LogSummary
 
@@ -273,6 +283,7 @@ def cmd_audit(ns: argparse.Namespace) -> int:
 
     from erl_audit import summary
     from erl_audit.app import executors, fleet
+    from erl_audit.app.outdir import locked_run, prepare_out_dir
 
     opts = AuditOptions(
         paths=tuple(ns.paths),
@@ -292,42 +303,55 @@ def cmd_audit(ns: argparse.Namespace) -> int:
     if opts.jobs < 0:
         raise UsageError(f"--jobs must be 0 (one per core) or more, got {opts.jobs}.")
     load_config(opts.config_path)  # a bad config fails once, before any work
-    opts.out.mkdir(parents=True, exist_ok=True)
-    out = opts.out.resolve()
+    out = prepare_out_dir(opts.out)
     # never audit this run's own output folder
     paths = [p for p in find_logs(opts.paths) if not p.resolve().is_relative_to(out)]
     if not paths:
         raise UsageError(f"Found no drive logs outside the output folder {str(opts.out)!r}.")
-    tasks = fleet.plan_tasks(paths, out)
-    engine = "serial" if opts.engine == "local" and len(tasks) == 1 else opts.engine
-    stats = fleet.FleetStats()
-    executor = executors.make_executor(engine, opts.jobs, opts.scheduler)
-    try:
-        rows = fleet.run_fleet(
-            tasks,
-            partial(process_log, opts=opts),
-            executor,
-            lambda t, fail: summary.failed_summary(t.path, fail.message, fail.kind),
-            stats=stats,
+    with locked_run(out) as staging:
+        tasks = fleet.plan_tasks(paths, out, staging)
+        engine = "serial" if opts.engine == "local" and len(tasks) == 1 else opts.engine
+        stats = fleet.FleetStats()
+        executor = executors.make_executor(engine, opts.jobs, opts.scheduler)
+        interrupted = False
+        try:
+            rows = fleet.run_fleet(
+                tasks,
+                partial(process_log, opts=opts),
+                executor,
+                lambda t, fail: summary.failed_summary(t.path, fail.message, fail.kind),
+                stats=stats,
+            )
+        except fleet.FleetInterrupted as stop:
+            # a log is finished when its outputs are complete in staging, even if its
+            # summary was still on the way from the worker
+            interrupted = True
+            staged = [
+                r if r is not None else staged_summary(t, opts)
+                for t, r in zip(tasks, stop.results, strict=True)
+            ]
+            rows = [r for r in staged if r is not None]
+        finally:
+            executor.close()
+        rows = fleet.assign_folders(rows, out, _fleet_root(opts.paths), staging)
+        ignored = _ignored_files(opts.paths, paths, out)
+        _write_fleet(rows, out, ignored, executor)
+    if interrupted:
+        say(
+            f"interrupted: {len(rows)} of {len(tasks)} log(s) finished and are kept in "
+            f"{out} (indexed in {out / 'index.html'}); run the same command again to audit "
+            "the others.",
+            err=True,
         )
-    finally:
-        executor.close()
-    rows = fleet.assign_folders(rows, out, _fleet_root(opts.paths))
-    summary.write_tables(rows, out)
-    ignored = _ignored_files(opts.paths, paths, out)
-    from reports.fleet_html import write_index
-
-    write_index(
-        rows, out / "index.html", ignored=ignored, engine=executor.name, workers=executor.workers
-    )
-    print(table_i(rows))
+        return EXIT_INTERRUPTED
+    say(table_i(rows))
     n_skip = sum(1 for r in rows if r.status == "skipped")
     failed = [r for r in rows if r.error]
-    print(
+    say(
         f"{len(rows) - n_skip - len(failed)} audited, {n_skip} unchanged (skipped), "
         f"{len(failed)} failed; {len(ignored)} other file(s) ignored; "
         f"fleet index: {out / 'index.html'}",
-        file=sys.stderr,
+        err=True,
     )
     for tb in stats.tracebacks:
         print(tb, file=sys.stderr)
@@ -335,8 +359,27 @@ def cmd_audit(ns: argparse.Namespace) -> int:
         raise_input(failed[0].error)
     if stats.internal:
         return EXIT_INTERNAL
-    bad = any(_fails(r.worst, opts.fail_on) for r in rows if not r.error)
-    return EXIT_FINDINGS if failed or bad else EXIT_OK
+    if failed:
+        return EXIT_INCOMPLETE
+    bad = any(_fails(r.worst, opts.fail_on) for r in rows)
+    return EXIT_FINDINGS if bad else EXIT_OK
+
+
+def _write_fleet(
+    rows: Sequence[LogSummary], out: Path, ignored: Sequence[str], executor: Any
+) -> None:
+    """The fleet files of ``out``, each written atomically: the tables and the index."""
+    from erl_audit import summary
+    from erl_audit.app.outdir import write_atomic
+    from reports.fleet_html import write_index
+
+    summary.write_tables(rows, out)  # each one atomically (tmp file, os.replace)
+    write_atomic(
+        out / "index.html",
+        lambda p: write_index(
+            rows, p, ignored=ignored, engine=executor.name, workers=executor.workers
+        ),
+    )
 
 
 def raise_input(message: str) -> None:
@@ -444,8 +487,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_INPUT
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return EXIT_INPUT
+        print("interrupted.", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except Exception:
         traceback.print_exc()
         print(

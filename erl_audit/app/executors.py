@@ -33,7 +33,8 @@ class Handle(Protocol):
 
 class FleetExecutor(Protocol):
     """Where fleet jobs run. ``submit`` one call; ``as_completed`` yields handles as they
-    finish; ``close`` releases the workers."""
+    finish; ``close`` releases the workers; ``abort`` stops them now (Ctrl-C: jobs running
+    are abandoned, jobs not started are cancelled)."""
 
     name: str
     workers: int
@@ -44,29 +45,29 @@ class FleetExecutor(Protocol):
 
     def close(self) -> None: ...
 
+    def abort(self) -> None: ...
+
 
 @dataclass
-class _Done:
-    value: Any = None
-    exc: BaseException | None = None
+class _Deferred:
+    """A job of :class:`SerialExecutor`: run when its result is asked for (so that a
+    Ctrl-C arrives while the fleet runner waits for a result, as with worker processes)."""
+
+    fn: Callable[..., Any]
+    args: tuple[Any, ...]
 
     def result(self) -> Any:
-        if self.exc is not None:
-            raise self.exc
-        return self.value
+        return self.fn(*self.args)
 
 
 class SerialExecutor:
-    """Runs each job in this process when submitted (debugging, tiny fleets, tests)."""
+    """Runs each job in this process, in order (debugging, tiny fleets, tests)."""
 
     name = "serial"
     workers = 1
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Handle:
-        try:
-            return _Done(fn(*args))
-        except Exception as exc:
-            return _Done(exc=exc)
+        return _Deferred(fn, args)
 
     def as_completed(self, handles: Sequence[Handle]) -> Iterator[Handle]:
         return iter(handles)
@@ -74,15 +75,66 @@ class SerialExecutor:
     def close(self) -> None:
         return None
 
+    def abort(self) -> None:
+        return None
+
 
 #: modules a worker process imports before its first job (forkserver preload)
 PRELOAD: tuple[str, ...] = ("numpy", "pandas", "pyarrow", "erl_audit.engine")
 
 
-def _one_thread_per_worker() -> None:
-    """Workers already run one per core: keep the Rust thread pools (rerun's rayon) from
-    each starting one thread per core too (measured: 27 ms per rrd alone, 80 ms each with
-    two workers oversubscribed, 30–50 ms with one thread each)."""
+def _exit_with_parent(parent_pid: int) -> None:
+    """End this worker when the fleet driver ``parent_pid`` ends, however it ends (kill -9
+    included). A forkserver worker's parent is the forkserver, which outlives the driver
+    while it has workers (so ``PR_SET_PDEATHSIG`` would not fire): a daemon thread waits on
+    the driver itself, on Linux by a pidfd (no polling, no pid reuse), elsewhere by polling.
+    The forkserver then exits once its workers have."""
+    import select
+    import threading
+    import time
+
+    try:
+        pidfd = os.pidfd_open(parent_pid) if hasattr(os, "pidfd_open") else None
+    except ProcessLookupError:
+        os._exit(1)
+    except OSError:  # pidfd not supported by this kernel
+        pidfd = None
+
+    def watch() -> None:
+        if pidfd is not None:
+            select.select([pidfd], [], [])  # readable when the process has ended
+        else:
+            while _alive(parent_pid):
+                time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="erl-audit-parent-watch", daemon=True).start()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive: another user's process
+        pass
+    return True
+
+
+def _init_worker(parent_pid: int) -> None:
+    """Initializer of a local worker process.
+
+    - Ctrl-C is the driver's to handle (it keeps the finished logs and stops the workers),
+      so a worker ignores SIGINT instead of dying mid-write with a traceback;
+    - it exits when the driver dies (:func:`_exit_with_parent`);
+    - workers already run one per core: keep the Rust thread pools (rerun's rayon) from
+      each starting one thread per core too (measured: 27 ms per rrd alone, 80 ms each with
+      two workers oversubscribed, 30–50 ms with one thread each).
+    """
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _exit_with_parent(parent_pid)
     os.environ.setdefault("RAYON_NUM_THREADS", "1")
 
 
@@ -102,7 +154,10 @@ class LocalExecutor:
         if method == "forkserver":
             ctx.set_forkserver_preload(list(preload))
         self._pool = ProcessPoolExecutor(
-            max_workers=self.workers, mp_context=ctx, initializer=_one_thread_per_worker
+            max_workers=self.workers,
+            mp_context=ctx,
+            initializer=_init_worker,
+            initargs=(os.getpid(),),
         )
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Handle:
@@ -116,6 +171,16 @@ class LocalExecutor:
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
+
+    def abort(self) -> None:
+        """Cancel the jobs not started and kill the workers (their partial outputs are in
+        staging folders, which the run removes)."""
+        procs = list((getattr(self._pool, "_processes", None) or {}).values())
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        for proc in procs:
+            proc.kill()
+        for proc in procs:
+            proc.join(5)
 
 
 class DaskExecutor:
@@ -131,6 +196,7 @@ class DaskExecutor:
         dist: Any = importlib.import_module("distributed")  # partly typed: used as Any
         self._dist = dist
         self._cluster: Any = None
+        self._submitted: list[Handle] = []
         if address is None:
             self._cluster = dist.LocalCluster(
                 n_workers=max(1, workers),
@@ -152,6 +218,7 @@ class DaskExecutor:
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Handle:
         fut: Handle = self._client.submit(fn, *args, pure=False)
+        self._submitted.append(fut)
         return fut
 
     def as_completed(self, handles: Sequence[Handle]) -> Iterator[Handle]:
@@ -161,6 +228,12 @@ class DaskExecutor:
         self._client.close()
         if self._cluster is not None:
             self._cluster.close()
+
+    def abort(self) -> None:
+        """Cancel every job submitted (``close`` then stops a local cluster)."""
+        if self._submitted:
+            self._client.cancel(self._submitted)
+            self._submitted = []
 
 
 def make_executor(engine: str, jobs: int, scheduler: str | None = None) -> FleetExecutor:

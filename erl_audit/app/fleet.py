@@ -13,7 +13,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import shutil
 import sys
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
@@ -24,6 +23,7 @@ if TYPE_CHECKING:
     pass
 
 from erl_audit.app.executors import FleetExecutor, JobFailure, guarded
+from erl_audit.app.outdir import replace_folder, write_text_atomic
 from erl_audit.summary import LogSummary
 
 T = TypeVar("T")
@@ -32,7 +32,20 @@ S = TypeVar("S")
 #: sidecar written next to each log's audit.json: what the fleet runner needs to skip it
 JOB_FILE = "job.json"
 
-STAGING_DIR = ".staging"
+#: names of the fleet files in the output folder: never a log's folder name
+FLEET_FILES: tuple[str, ...] = (
+    "index.html",
+    "logs.parquet",
+    "findings.parquet",
+    "summary.json",
+    "summary.md",
+    "junit.xml",
+)
+
+
+def _reserved(name: str) -> bool:
+    """A folder name a log may not take: a fleet file's (any case), or a hidden name."""
+    return name.lower() in FLEET_FILES or name.startswith(".")
 
 
 def input_sha256(path: Path | str) -> str:
@@ -78,7 +91,7 @@ def read_json(path: Path) -> dict[str, Any] | None:
 
 def write_job_file(folder: Path, record: Mapping[str, Any]) -> None:
     text = json.dumps(record, indent=2, sort_keys=True) + "\n"
-    (folder / JOB_FILE).write_text(text, encoding="utf-8")
+    write_text_atomic(folder / JOB_FILE, text)
 
 
 def _owner(folder: Path) -> str | None:
@@ -108,13 +121,10 @@ def previous_outputs(out: Path) -> dict[str, Path]:
     return found
 
 
-def plan_tasks(paths: Sequence[Path], out: Path) -> list[FleetTask]:
-    """Tasks for ``paths`` (made absolute) with staging folders under ``out/.staging`` and the
-    previous output folder of each source."""
+def plan_tasks(paths: Sequence[Path], out: Path, staging: Path) -> list[FleetTask]:
+    """Tasks for ``paths`` (made absolute) with staging folders under this run's ``staging``
+    folder and the previous output folder of each source in ``out``."""
     prev = previous_outputs(out)
-    staging = out.resolve() / STAGING_DIR
-    if staging.exists():
-        shutil.rmtree(staging)
     tasks = []
     for i, p in enumerate(paths):
         ap = Path(os.path.abspath(p))
@@ -132,11 +142,15 @@ def _rel_tag(path: Path, root: Path | None) -> str:
     return safe_id(rel.as_posix().replace("/", "_"))
 
 
-def assign_folders(rows: Sequence[LogSummary], out: Path, root: Path | None) -> list[LogSummary]:
+def assign_folders(
+    rows: Sequence[LogSummary], out: Path, root: Path | None, staging: Path
+) -> list[LogSummary]:
     """Give every audited log a unique output folder under ``out`` and move fresh outputs
-    there from staging.
+    there from this run's ``staging`` folder (one ``os.replace`` per log folder; a folder
+    being replaced is moved aside into ``staging`` first).
 
-    The folder is the sanitized log id. When several sources of this run share a log id,
+    The folder is the sanitized log id, unless that is the name of a fleet file
+    (:data:`FLEET_FILES`). When several sources of this run share a log id,
     the first in path order keeps it and the others get ``<log_id>__<path relative to the
     fleet root>`` (then a short hash of the path, should that still collide). A folder that
     a previous run wrote for another source, not part of this run, is never overwritten.
@@ -154,7 +168,7 @@ def assign_folders(rows: Sequence[LogSummary], out: Path, root: Path | None) -> 
         tag = _rel_tag(Path(r.path), root)
         digest = hashlib.sha256(r.path.encode()).hexdigest()[:8]
         for name in (base, f"{base}__{tag}"[:120], f"{base}__{digest}"):
-            if name in claimed:
+            if name in claimed or _reserved(name):
                 continue
             target = out / name
             owner = _owner(target) if target.exists() else None
@@ -169,13 +183,7 @@ def assign_folders(rows: Sequence[LogSummary], out: Path, root: Path | None) -> 
         new = by_path[r.path]
         if r.error or Path(r.out_dir) == Path(new.out_dir):
             continue
-        target = Path(new.out_dir)
-        if target.exists():
-            shutil.rmtree(target)
-        shutil.move(r.out_dir, target)
-    staging = out / STAGING_DIR
-    if staging.exists():
-        shutil.rmtree(staging, ignore_errors=True)
+        replace_folder(Path(r.out_dir), Path(new.out_dir), staging)
     order = {r.path: i for i, r in enumerate(rows)}
     return sorted(result, key=lambda r: order[r.path])
 
@@ -185,6 +193,16 @@ class FleetStats:
     failed: int = 0
     internal: int = 0
     tracebacks: list[str] = field(default_factory=list)
+
+
+class FleetInterrupted(Exception):
+    """Ctrl-C during :func:`run_fleet`: ``results`` holds, per item, its result when the
+    driver had received it, else None; the workers have been stopped."""
+
+    def __init__(self, results: list[Any]) -> None:
+        done = sum(1 for r in results if r is not None)
+        super().__init__(f"interrupted after {done} of {len(results)} item(s)")
+        self.results = results
 
 
 def run_fleet(
@@ -198,15 +216,17 @@ def run_fleet(
     stats: FleetStats | None = None,
 ) -> list[S]:
     """``job`` over ``items`` on ``executor``; results in the order of ``items``. A job that
-    fails (or whose worker dies) gives ``on_error(item, failure)`` instead."""
+    fails (or whose worker dies) gives ``on_error(item, failure)`` instead. On Ctrl-C the
+    running jobs are abandoned (:meth:`FleetExecutor.abort`) and :class:`FleetInterrupted`
+    carries the finished results."""
     from tqdm import tqdm
 
     st = stats if stats is not None else FleetStats()
-    handles = [executor.submit(guarded, job, item) for item in items]
-    index = {id(h): i for i, h in enumerate(handles)}
     results: list[S | None] = [None] * len(items)
     bar = tqdm(total=len(items), desc=desc, unit="log", file=sys.stderr, disable=not progress)
     try:
+        handles = [executor.submit(guarded, job, item) for item in items]
+        index = {id(h): i for i, h in enumerate(handles)}
         for h in executor.as_completed(handles):
             i = index[id(h)]
             try:
@@ -222,6 +242,9 @@ def run_fleet(
                 value = on_error(items[i], value)
             results[i] = value
             bar.update(1)
+    except KeyboardInterrupt:
+        executor.abort()
+        raise FleetInterrupted(list(results)) from None
     finally:
         bar.close()
     return [r for r in results if r is not None]

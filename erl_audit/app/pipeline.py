@@ -114,27 +114,69 @@ def _file_sha(
     return input_sha256(path)
 
 
+def output_record(folder: Path, names: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """Size and sha256 of each output file ``names`` in ``folder`` (recorded in job.json
+    when they are written, checked before they are trusted)."""
+    from erl_audit.app.fleet import input_sha256
+
+    return {
+        n: {"bytes": (folder / n).stat().st_size, "sha256": input_sha256(folder / n)} for n in names
+    }
+
+
+def _outputs_intact(folder: Path, recorded: Any, names: Sequence[str]) -> bool:
+    """Every output ``names`` is in ``folder`` with the size and sha256 job.json recorded
+    (a 0-byte, truncated or edited file is not)."""
+    if not isinstance(recorded, dict):
+        return False
+    for n in names:
+        rec = recorded.get(n)
+        f = folder / n
+        if not isinstance(rec, dict) or not f.is_file() or f.stat().st_size != rec.get("bytes"):
+            return False
+    return output_record(folder, names) == {n: recorded[n] for n in names}
+
+
 def _current_audit(
     folder: Path, job_key: dict[str, Any], config: dict[str, Any], wanted: Sequence[str]
 ) -> dict[str, Any] | None:
     """The previous audit.json in ``folder`` when it is current: same input bytes, mapping
     and route (job.json), same configuration and tool version (the audit.json manifest) and
-    every wanted output present; else None."""
+    every wanted output present and intact (size and sha256 as recorded); else None."""
     from erl_audit import __version__
     from erl_audit.app.fleet import JOB_FILE, read_json
 
     job = read_json(folder / JOB_FILE)
-    aud = read_json(folder / "audit.json")
-    if job is None or aud is None or any(job.get(k) != v for k, v in job_key.items()):
+    if job is None or any(job.get(k) != v for k, v in job_key.items()):
         return None
-    man = aud.get("manifest")
+    if not _outputs_intact(folder, job.get("outputs"), wanted):
+        return None
+    aud = read_json(folder / "audit.json")
+    man = None if aud is None else aud.get("manifest")
     if not isinstance(man, dict) or man.get("config") != config:
         return None
     if man.get("tool_version") != __version__:
         return None
-    if any(not (folder / n).is_file() for n in wanted):
-        return None
     return aud
+
+
+def staged_summary(task: Any, opts: AuditOptions) -> LogSummary | None:
+    """The summary of a log whose outputs are complete in its staging folder (job.json is
+    written last, atomically, with the size and sha256 of each output), else None: how a run
+    interrupted keeps a log whose worker had finished it."""
+    from erl_audit.app.fleet import JOB_FILE, read_json
+    from erl_audit.summary import summarize_audit
+
+    wanted = _wanted_outputs(opts)
+    for job_path in sorted(Path(task.staging).glob(f"*/{JOB_FILE}")):
+        folder = job_path.parent
+        job = read_json(job_path)
+        aud = read_json(folder / "audit.json")
+        if job is None or aud is None or job.get("source") != str(task.path):
+            continue
+        if _outputs_intact(folder, job.get("outputs"), wanted):
+            return summarize_audit(aud, path=task.path, out_dir=folder, outputs=wanted)
+    return None
 
 
 def process_log(task: Any, opts: AuditOptions) -> LogSummary:
@@ -173,14 +215,17 @@ def process_log(task: Any, opts: AuditOptions) -> LogSummary:
         aud = _current_audit(prev, job_key, cfg_dict, wanted)
         if aud is not None:
             present = tuple(n for n in _OUTPUT_NAMES if (prev / n).is_file())
-            return summarize_audit(
-                aud,
-                path=path,
-                out_dir=prev,
-                status="skipped",
-                outputs=present,
-                job_s=time.perf_counter() - t0,
-            )
+            try:
+                return summarize_audit(
+                    aud,
+                    path=path,
+                    out_dir=prev,
+                    status="skipped",
+                    outputs=present,
+                    job_s=time.perf_counter() - t0,
+                )
+            except (KeyError, TypeError, ValueError, AttributeError):
+                pass  # an audit.json of another shape: audited again
     log = open_log(path, opts.mapping, opts.route)
     result = audit(log, config)
     folder = write_core_outputs(result, task.staging)
@@ -202,7 +247,7 @@ def process_log(task: Any, opts: AuditOptions) -> LogSummary:
             **job_key,
             "tool_version": __version__,
             "config_sha256": config_sha256(cfg_dict),
-            "outputs": list(wanted),
+            "outputs": output_record(folder, wanted),
         },
     )
     return summarize_audit(

@@ -74,9 +74,8 @@ def _audit_json(out: Path, key: str) -> dict[str, Any]:
 
 def test_fleet_exit_code_and_folders(local_run: tuple[Path, int]) -> None:
     out, code = local_run
-    assert (
-        code == exit_codes.EXIT_FINDINGS
-    )  # two logs failed (and S3 eco_only has a critical finding)
+    # two logs could not be read: incomplete (4), over the critical finding of S3 eco_only (1)
+    assert code == exit_codes.EXIT_INCOMPLETE
     folders = sorted(p.name for p in out.iterdir() if p.is_dir())
     # equal log ids are disambiguated: the first in path order keeps the plain id
     assert folders == ["S0_eco_only", "S3_eco_only", "S3_eco_only__S3_eco_only_csv", "S5_erl_gated"]
@@ -87,7 +86,7 @@ def test_fleet_exit_code_and_folders(local_run: tuple[Path, int]) -> None:
             "report.html",
             fleet.JOB_FILE,
         }
-    assert not (out / fleet.STAGING_DIR).exists()
+    assert not [p for p in out.iterdir() if p.name.startswith(".staging")]
 
 
 def test_logs_table(local_run: tuple[Path, int], fleet_dir: Path) -> None:
@@ -237,7 +236,7 @@ def test_rerun_skips_unchanged(fleet_dir: Path, tmp_path: Path) -> None:
         df = pd.read_parquet(out / "logs.parquet")
         return dict(zip(df.source_path.map(lambda p: Path(p).name), df.status, strict=True))
 
-    assert cli.main(args) == 1
+    assert cli.main(args) == exit_codes.EXIT_INCOMPLETE
     assert statuses() == {
         "a.mcap": "audited",
         "b.mcap": "audited",
@@ -247,7 +246,7 @@ def test_rerun_skips_unchanged(fleet_dir: Path, tmp_path: Path) -> None:
     first = pd.read_parquet(out / "logs.parquet")
     mtime = (out / "S3_eco_only" / "audit.json").stat().st_mtime_ns
 
-    assert cli.main(args) == 1
+    assert cli.main(args) == exit_codes.EXIT_INCOMPLETE
     assert statuses() == {
         "a.mcap": "skipped",
         "b.mcap": "skipped",
@@ -262,7 +261,7 @@ def test_rerun_skips_unchanged(fleet_dir: Path, tmp_path: Path) -> None:
 
     # one log changes (another noise draw): only it is re-audited
     write_mcap(simulate("S7", "erl_gated", seed=7), src / "b.mcap")
-    assert cli.main(args) == 1
+    assert cli.main(args) == exit_codes.EXIT_INCOMPLETE
     assert statuses() == {
         "a.mcap": "skipped",
         "b.mcap": "audited",
@@ -272,17 +271,18 @@ def test_rerun_skips_unchanged(fleet_dir: Path, tmp_path: Path) -> None:
     # a CSV log folder whose file changes is re-audited too
     odo = src / "c_csv" / "odometry.csv"
     odo.write_text(odo.read_text(encoding="utf-8") + "\n", encoding="utf-8")
-    assert cli.main(args) == 1
+    assert cli.main(args) == exit_codes.EXIT_INCOMPLETE
     assert statuses()["c_csv"] == "audited"
     # a changed configuration re-audits everything; so does --force
     cfg = tmp_path / "cfg.toml"
     cfg.write_text("[audit]\ntau_safe = 0.5\n", encoding="utf-8")
-    assert cli.main([*args, "--config", str(cfg)]) == 1
+    assert cli.main([*args, "--config", str(cfg)]) == exit_codes.EXIT_INCOMPLETE
     assert set(statuses().values()) == {"audited", "failed"}
-    assert cli.main([*args, "--config", str(cfg), "--force"]) == 1
+    assert cli.main([*args, "--config", str(cfg), "--force"]) == exit_codes.EXIT_INCOMPLETE
     assert set(statuses().values()) == {"audited", "failed"}
     # asking for report.html now: not present before, so it is audited again
-    assert cli.main([a for a in args if a != "--no-html"] + ["--config", str(cfg)]) == 1
+    no_html = [a for a in args if a != "--no-html"]
+    assert cli.main([*no_html, "--config", str(cfg)]) == exit_codes.EXIT_INCOMPLETE
     assert set(statuses().values()) == {"audited", "failed"}
     assert (out / "S3_eco_only" / "report.html").is_file()
 
@@ -293,7 +293,7 @@ def test_dask_equals_local(fleet_dir: Path, local_run: tuple[Path, int], tmp_pat
     code = cli.main(
         ["audit", str(fleet_dir), "-o", str(out), "--no-rrd", "--jobs", "2", "--engine", "dask"]
     )
-    assert code == exit_codes.EXIT_FINDINGS
+    assert code == exit_codes.EXIT_INCOMPLETE
     drop = list(summary.TIMING_COLUMNS)
     for name in ("logs.parquet", "findings.parquet"):
         a = pd.read_parquet(out_local / name)
@@ -361,8 +361,9 @@ def test_input_sha256_matches_reader(tmp_path: Path) -> None:
 def test_assign_folders_disambiguates(tmp_path: Path) -> None:
     out = tmp_path / "out"
     rows = []
+    staging = out / ".staging-test"
     for i, rel in enumerate(("a/drive.mcap", "b/drive.mcap", "b/other.mcap")):
-        staged = out / fleet.STAGING_DIR / str(i) / "drive"
+        staged = staging / str(i) / "drive"
         staged.mkdir(parents=True)
         (staged / "audit.json").write_text("{}", encoding="utf-8")
         rows.append(
@@ -373,14 +374,14 @@ def test_assign_folders_disambiguates(tmp_path: Path) -> None:
                 out_dir=str(staged),
             )
         )
-    placed = fleet.assign_folders(rows, out, tmp_path)
+    placed = fleet.assign_folders(rows, out, tmp_path, staging)
     assert [r.key for r in placed] == [
         "drive",
         "drive__b_drive.mcap",
         "drive__b_drive.mcap__b_other.mcap",
     ]
     assert all((out / r.key / "audit.json").is_file() for r in placed)
-    assert not (out / fleet.STAGING_DIR).exists()
+    assert not [p for p in staging.rglob("*") if p.is_file()]
 
 
 def test_dask_scheduler_address_and_rrd(tmp_path: Path) -> None:
