@@ -84,7 +84,19 @@ class AuditConfig:
         return asdict(self)
 
     def to_toml(self) -> str:
-        return tomli_w.dumps({"spec_version": SPEC_VERSION, "audit": self.to_dict()})
+        """The configuration as TOML, each key after a comment with its meaning, unit and
+        allowed range (``erl-audit config``); it loads back as the same configuration."""
+        lines = [
+            "# erl-audit configuration (monitor spec v1). Every key is optional: a key left",
+            "# out keeps its default. Load with --config FILE; ranges: [ ] closed, ( ) open.",
+            tomli_w.dumps({"spec_version": SPEC_VERSION}).rstrip("\n"),
+            "",
+            "[audit]",
+        ]
+        for key, value in self.to_dict().items():
+            lines.append(f"# {_key_doc(key)}")
+            lines.append(tomli_w.dumps({key: value}).rstrip("\n"))
+        return "\n".join(lines) + "\n"
 
     def with_values(self, **values: Any) -> AuditConfig:
         """A copy with some values changed (validated like any other)."""
@@ -171,6 +183,10 @@ def _fmt(x: float) -> str:
     return "∞" if x == math.inf else "-∞" if x == -math.inf else f"{x:g}"
 
 
+def _interval(lo: float, hi: float, lo_open: bool, hi_open: bool) -> str:
+    return f"{'(' if lo_open else '['}{_fmt(lo)}, {_fmt(hi)}{')' if hi_open else ']'}"
+
+
 def _check(cfg: AuditConfig) -> None:
     for key, lo, hi, lo_open, hi_open in _RANGES:
         v = getattr(cfg, key)
@@ -179,8 +195,7 @@ def _check(cfg: AuditConfig) -> None:
         ok_lo = v > lo if lo_open else v >= lo
         ok_hi = v < hi if hi_open else v <= hi
         if not (ok_lo and ok_hi):
-            rng = f"{'(' if lo_open else '['}{_fmt(lo)}, {_fmt(hi)}{')' if hi_open else ']'}"
-            raise ConfigError(key, f"must lie in {rng}, got {v!r}")
+            raise ConfigError(key, f"must lie in {_interval(lo, hi, lo_open, hi_open)}, got {v!r}")
     from erl_audit.gate import POLICIES  # the registry lives with the policies
 
     if cfg.gate_policy not in POLICIES:
@@ -189,3 +204,66 @@ def _check(cfg: AuditConfig) -> None:
         )
     if cfg.gate_policy == "hysteresis" and cfg.tau_restore <= cfg.tau_safe:
         raise ConfigError("tau_restore", f"must exceed tau_safe ({cfg.tau_safe}) for hysteresis")
+
+
+#: what each key means (``erl-audit config`` prints it above the key, with unit and range)
+_MEANINGS: dict[str, str] = {
+    "dt_s": "tick period of the monitor grid",
+    "sigma_r_m": "residual scale σ_r: τ = exp(−r̄/σ_r)",
+    "kappa": "blackout penalty κ: r_pos = κ·σ_r when no position sensor is available",
+    "gamma": "weight γ of the spread between sensors: r_pos = mean δ + γ·std δ",
+    "w_env": "weight of the environment residual: r_env = (s + ρ)·w_env·σ_r",
+    "alpha": "EMA smoothing factor α of the residual",
+    "max_age_gnss_s": "GNSS availability window (0 = auto: max(0.5 s, 1.5 × median period))",
+    "max_age_lidar_s": "LiDAR availability window (0 = auto: max(0.5 s, 1.5 × median period))",
+    "max_age_lead_s": "lead availability window (0 = auto, as for the position sensors)",
+    "t_s_s": "timing-mismatch scale T_s of the semantic indicator",
+    "stale_after_s": "SPaT age from which it counts as stale",
+    "stale_span_s": "SPaT staleness ramp: the indicator reaches 1 this long after stale_after_s",
+    "signal_group": "signal group to audit when no stop bar names one (-1 = infer)",
+    "g_min_m": "minimum gap g_min to a lead vehicle",
+    "lead_brake_mps2": "lead acceleration below which the lead counts as braking",
+    "tau_safe": "gate threshold τ_safe: authority is revoked at τ < τ_safe",
+    "gate_policy": "gate policy: latch (the paper's) or hysteresis (restore after T_restore)",
+    "tau_restore": "hysteresis: τ at or above which eco authority may be restored",
+    "t_restore_s": "hysteresis: how long τ ≥ τ_restore must hold to restore",
+    "approach_m": "an approach starts this far before its stop bar",
+    "a_fallback_mps2": "deceleration of the fallback controller (negative)",
+    "t_r_s": "reaction time t_r in the stopping distance u·t_r + u²/(2·a_dec)",
+    "eta_min_speed_mps": "lowest speed used for the ETA to the stop bar",
+    "revocation_tolerance_s": "a recorded revocation later than the gate by more is late",
+    "rest_speed_mps": "speed below which the vehicle counts as stopped",
+    "align_distance_m": "2-D belief: distance over which the route alignment is checked",
+    "mass_kg": "vehicle mass (energy model)",
+    "c_r": "rolling resistance coefficient (energy model)",
+    "c_da_m2": "drag area c_d·A (energy model)",
+    "rho_air_kgpm3": "air density (energy model)",
+    "g_mps2": "gravitational acceleration (energy model)",
+    "eta_drive": "drivetrain efficiency when driving (energy model)",
+    "eta_regen": "recuperation efficiency when braking (energy model)",
+}
+
+#: unit of a key, from its suffix (longest first)
+_UNITS: tuple[tuple[str, str], ...] = (
+    ("_kgpm3", "kg/m³"),
+    ("_mps2", "m/s²"),
+    ("_mps", "m/s"),
+    ("_m2", "m²"),
+    ("_kg", "kg"),
+    ("_m", "m"),
+    ("_s", "s"),
+)
+
+
+def _key_doc(key: str) -> str:
+    """ "meaning; unit: U; range: R" of one key (the comment ``to_toml`` writes above it)."""
+    unit = next((u for suffix, u in _UNITS if key.endswith(suffix)), "")
+    rng = next((_interval(*r[1:]) for r in _RANGES if r[0] == key), "")
+    if key == "gate_policy":
+        from erl_audit.gate import POLICIES
+
+        rng = "one of " + ", ".join(sorted(POLICIES))
+    elif key == "signal_group":
+        rng = "an integer, -1 or a group id"
+    head = _MEANINGS.get(key, key)
+    return f"{head}; unit: {unit or 'none'}; range: {rng}"

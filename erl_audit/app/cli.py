@@ -16,7 +16,10 @@ import sys
 import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from _typeshed import SupportsWrite
 
 from erl_audit.app.exit_codes import (
     EXIT_FINDINGS,
@@ -35,7 +38,7 @@ from erl_audit.app.pipeline import (
     staged_summary,
 )
 from erl_audit.app.sweep import cmd_sweep
-from erl_audit.app.terminal import say
+from erl_audit.app.terminal import cell, progress_wanted, say, term_safe
 from erl_audit.errors import ErlAuditError, UsageError
 from erl_audit.summary import LogSummary
 
@@ -64,7 +67,12 @@ def _add_monitor(p: argparse.ArgumentParser) -> None:
 def _add_execution(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
     g = p.add_argument_group("execution")
     g.add_argument(
-        "--jobs", type=int, default=0, help="parallel workers (default: number of cores)"
+        "-j",
+        "--jobs",
+        type=int,
+        default=0,
+        metavar="N",
+        help="parallel workers (default 0: one per core)",
     )
     g.add_argument(
         "--engine",
@@ -78,8 +86,26 @@ def _add_execution(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
     return g
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with control characters of its messages (they quote the arguments)
+    escaped like every other line erl-audit prints."""
+
+    def _print_message(self, message: str, file: SupportsWrite[str] | None = None) -> None:
+        if message:
+            (file or sys.stderr).write(term_safe(message))
+
+
+def _add_quiet(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "-q",
+        "--quiet",
+        action="store_true",
+        help="print errors only: no progress bar (shown on a terminal only anyway), no table",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="erl-audit",
         description="Audit drive logs against the Integrity-Gated Eco-CACC trust monitor (ERL).",
         epilog=_EPILOG_MAIN,
@@ -87,7 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     from erl_audit import __version__
 
-    parser.add_argument("--version", action="version", version=f"erl-audit {__version__}")
+    parser.add_argument("-V", "--version", action="version", version=f"erl-audit {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     pa = sub.add_parser(
@@ -132,6 +158,7 @@ def build_parser() -> argparse.ArgumentParser:
     gr.add_argument(
         "--force", action="store_true", help="re-audit logs whose input and config are unchanged"
     )
+    _add_quiet(pa)
 
     pi = sub.add_parser(
         "info",
@@ -139,7 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="examples:\n  erl-audit info drive.mcap\n  erl-audit info drive.mcap --mapping-template map.toml\n",
     )
-    pi.add_argument("path", type=Path, metavar="PATH")
+    pi.add_argument("path", type=Path, metavar="PATH", help="a log file or a CSV log folder")
     _add_input(pi)
     pi.add_argument(
         "--mapping-template", type=Path, metavar="FILE", help="write a mapping file to start from"
@@ -172,11 +199,31 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="examples:\n  erl-audit view audit_out/S3_eco_only/audit.rrd\n  erl-audit view sample_logs/S3_eco_only.mcap\n",
     )
-    pv.add_argument("path", nargs="+", type=Path, metavar="PATH")
+    pv.add_argument(
+        "path",
+        nargs="+",
+        type=Path,
+        metavar="PATH",
+        help="an .rrd file, a folder of them (an audit output), or a log (audited first)",
+    )
     _add_input(pv)
     _add_monitor(pv)
-    pv.add_argument("--web-port", type=int, default=9090)
-    pv.add_argument("--grpc-port", type=int, default=9876)
+    pv.add_argument(
+        "--web-port",
+        type=int,
+        default=9090,
+        metavar="PORT",
+        help="port of the web viewer page on 127.0.0.1 (default 9090; 0: any free port; "
+        "when busy, the next free port is used)",
+    )
+    pv.add_argument(
+        "--grpc-port",
+        type=int,
+        default=9876,
+        metavar="PORT",
+        help="port the viewer streams the recording on, 127.0.0.1 (default 9876; 0: any free "
+        "port; when busy, the next free port is used)",
+    )
     pv.add_argument(
         "--web", action="store_true", help="serve the web viewer even when a display exists"
     )
@@ -188,21 +235,38 @@ def build_parser() -> argparse.ArgumentParser:
         "sweep",
         help="re-run monitor and gate over a parameter grid (which τ_safe should this fleet use?)",
         formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="examples:\n  erl-audit sweep sample_logs --set tau_safe=0.30:0.60:0.05 -o sweep_out\n",
+        epilog="examples:\n  erl-audit sweep sample_logs --set tau_safe=0.30:0.60:0.05 -o sweep_out\n"
+        "  erl-audit sweep sample_logs --set tau_safe=0.4,0.5 --set gate_policy=latch,hysteresis\n",
     )
-    pw.add_argument("paths", nargs="+", type=Path, metavar="PATH")
+    pw.add_argument(
+        "paths",
+        nargs="+",
+        type=Path,
+        metavar="PATH",
+        help="a log file, a CSV log folder, or a folder of logs",
+    )
     pw.add_argument(
         "--set",
         action="append",
         default=[],
-        metavar="KEY=A:B:STEP",
+        metavar="KEY=VALUES",
         dest="grid",
-        help="a parameter range",
+        help="values of one configuration key (see `erl-audit config`): KEY=A:B:STEP "
+        "(A to B inclusive in steps of STEP), KEY=v1,v2,... (a list; also for text keys) or "
+        "KEY=v; repeat --set for a grid over several keys (every combination)",
     )
     _add_input(pw)
     _add_monitor(pw)
-    pw.add_argument("-o", "--out", type=Path, default=Path("sweep_out"))
+    pw.add_argument(
+        "-o",
+        "--out",
+        type=Path,
+        default=Path("sweep_out"),
+        help="output folder: sweep.parquet, sweep_approaches.parquet, sweep.html "
+        "(default: sweep_out)",
+    )
     _add_execution(pw)
+    _add_quiet(pw)
     return parser
 
 
@@ -212,22 +276,23 @@ def _fmt(v: float | None, spec: str, na: str = "N/A") -> str:
 
 def table_i(rows: Sequence[LogSummary]) -> str:
     """The summary in the shape of the paper's Table I, one row per log file."""
-    w = max([28, *(len(Path(r.path).name) for r in rows)])
+    names = [cell(Path(r.path).name) for r in rows]
+    w = max([28, *(len(n) for n in names)])
     head = (
         f"{'log':<{w}} {'scenario':<9} {'trigger [s]':>11} {'clear. [m]':>10} "
         f"{'energy [kJ]':>11}  {'from':<14} verdict"
     )
     lines = [head, "-" * len(head)]
-    for r in rows:
-        name = Path(r.path).name
+    for r, name in zip(rows, names, strict=True):
         if r.error:
             lines.append(
-                f"{name:<{w}} {'':<9} {'':>11} {'':>10} {'':>11}  {'':<14} ERROR: {r.error}"
+                f"{name:<{w}} {'':<9} {'':>11} {'':>10} {'':>11}  {'':<14} ERROR: {cell(r.error)}"
             )
             continue
         lines.append(
-            f"{name:<{w}} {r.scenario[:9]:<9} {_fmt(r.trigger_s, '.1f'):>11} "
-            f"{_fmt(r.clearance_m, '.1f'):>10} {_fmt(r.energy_kj, '.1f'):>11}  {r.gated_from:<14} {r.verdict}"
+            f"{name:<{w}} {cell(r.scenario)[:9]:<9} {_fmt(r.trigger_s, '.1f'):>11} "
+            f"{_fmt(r.clearance_m, '.1f'):>10} {_fmt(r.energy_kj, '.1f'):>11}  "
+            f"{cell(r.gated_from):<14} {cell(r.verdict)}"
         )
     lines.append("")
     lines.append(
@@ -235,12 +300,6 @@ def table_i(rows: Sequence[LogSummary]) -> str:
         "of the ERL-gated drive ('recorded' when the vehicle was gated, else the counterfactual)."
     )
     return "\n".join(lines)
-
-
-def _fails(worst: str, fail_on: str) -> bool:
-    from erl_audit.result import SEVERITY_RANK
-
-    return fail_on != "never" and SEVERITY_RANK[worst] >= SEVERITY_RANK[fail_on]
 
 
 def _fleet_root(paths: Sequence[Path]) -> Path | None:
@@ -283,6 +342,7 @@ def cmd_audit(ns: argparse.Namespace) -> int:
 
     from erl_audit import summary
     from erl_audit.app import executors, fleet
+    from erl_audit.app.ci import fails, write_ci_files
     from erl_audit.app.outdir import locked_run, prepare_out_dir
 
     opts = AuditOptions(
@@ -320,6 +380,7 @@ def cmd_audit(ns: argparse.Namespace) -> int:
                 partial(process_log, opts=opts),
                 executor,
                 lambda t, fail: summary.failed_summary(t.path, fail.message, fail.kind),
+                progress=progress_wanted(ns),
                 stats=stats,
             )
         except fleet.FleetInterrupted as stop:
@@ -334,8 +395,25 @@ def cmd_audit(ns: argparse.Namespace) -> int:
         finally:
             executor.close()
         rows = fleet.assign_folders(rows, out, _fleet_root(opts.paths), staging)
+        rows = fleet.fit_for_tables(rows)
+        failed = [r for r in rows if r.error]
+        single_input = len(paths) == 1 and bool(failed) and failed[0].error_kind == "input"
+        code = (
+            EXIT_INTERRUPTED
+            if interrupted
+            else EXIT_INPUT
+            if single_input
+            else EXIT_INTERNAL
+            if stats.internal
+            else EXIT_INCOMPLETE
+            if failed
+            else EXIT_FINDINGS
+            if any(fails(r.worst, opts.fail_on) for r in rows)
+            else EXIT_OK
+        )
         ignored = _ignored_files(opts.paths, paths, out)
         _write_fleet(rows, out, ignored, executor)
+        write_ci_files(rows, out, exit_code=code, fail_on=opts.fail_on, planned=len(tasks))
     if interrupted:
         say(
             f"interrupted: {len(rows)} of {len(tasks)} log(s) finished and are kept in "
@@ -343,26 +421,21 @@ def cmd_audit(ns: argparse.Namespace) -> int:
             "the others.",
             err=True,
         )
-        return EXIT_INTERRUPTED
-    say(table_i(rows))
-    n_skip = sum(1 for r in rows if r.status == "skipped")
-    failed = [r for r in rows if r.error]
-    say(
-        f"{len(rows) - n_skip - len(failed)} audited, {n_skip} unchanged (skipped), "
-        f"{len(failed)} failed; {len(ignored)} other file(s) ignored; "
-        f"fleet index: {out / 'index.html'}",
-        err=True,
-    )
+        return code
+    if not ns.quiet:
+        n_skip = sum(1 for r in rows if r.status == "skipped")
+        say(table_i(rows))
+        say(
+            f"{len(rows) - n_skip - len(failed)} audited, {n_skip} unchanged (skipped), "
+            f"{len(failed)} failed; {len(ignored)} other file(s) ignored; "
+            f"fleet index: {out / 'index.html'}",
+            err=True,
+        )
     for tb in stats.tracebacks:
-        print(tb, file=sys.stderr)
-    if len(paths) == 1 and failed and failed[0].error_kind == "input":
+        say(tb, err=True)
+    if single_input:
         raise_input(failed[0].error)
-    if stats.internal:
-        return EXIT_INTERNAL
-    if failed:
-        return EXIT_INCOMPLETE
-    bad = any(_fails(r.worst, opts.fail_on) for r in rows)
-    return EXIT_FINDINGS if bad else EXIT_OK
+    return code
 
 
 def _write_fleet(
@@ -412,7 +485,7 @@ def cmd_simulate(ns: argparse.Namespace) -> int:
             if "csv" in formats:
                 write_csv(log, out / f"{name}_csv")
                 n += 1
-    print(f"wrote {n} log(s) to {out}")
+    say(f"wrote {n} log(s) to {out}")
     return EXIT_OK
 
 
@@ -425,15 +498,15 @@ def cmd_info(ns: argparse.Namespace) -> int:
 
         lmap = None if ns.mapping is None else load_mapping(ns.mapping)
         text = info(ns.path, mapping=lmap, template=ns.mapping_template)
-        print(text)
+        say(text)
         return EXIT_OK
     log = open_log(ns.path, ns.mapping, ns.route)
-    print(f"log {log.meta.log_id!r}  frame {log.frame}  {log.message_count} rows")
+    say(f"log {log.meta.log_id!r}  frame {log.frame}  {log.message_count} rows")
     for name, t in log.channels.items():
         span = (int(t.t_ns[-1]) - int(t.t_ns[0])) / 1e9
         rate = (len(t) - 1) / span if span > 0 else 0.0
         src = log.meta.channel_map.get(name, "")
-        print(f"  {name:<10} {len(t):>8} rows  {rate:7.2f} Hz  {span:8.1f} s  {src}")
+        say(f"  {cell(name):<10} {len(t):>8} rows  {rate:7.2f} Hz  {span:8.1f} s  {cell(src)}")
     return EXIT_OK
 
 
@@ -484,13 +557,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return COMMANDS[ns.command](ns)
     except ErlAuditError as err:
-        print(f"error: {err}", file=sys.stderr)
+        say(f"error: {cell(str(err))}", err=True)
         return EXIT_INPUT
     except KeyboardInterrupt:
         print("interrupted.", file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception:
-        traceback.print_exc()
+        say(traceback.format_exc().rstrip("\n"), err=True)
         print(
             "error: internal error in erl-audit (a bug: please report it with the traceback above).",
             file=sys.stderr,

@@ -188,6 +188,61 @@ def assign_folders(
     return sorted(result, key=lambda r: order[r.path])
 
 
+def _unfit_value(r: LogSummary) -> str:
+    """The first value of ``r`` that its fleet table column cannot hold, as ``key = value``."""
+    import pyarrow as pa
+
+    from erl_audit import summary
+
+    for recs, cols in (
+        (r.approaches, dict(summary.logs_columns())),
+        (r.findings, dict(summary.findings_columns())),
+        ([{"start_ns": r.start_ns, "end_ns": r.end_ns}], dict(summary.logs_columns())),
+    ):
+        for rec in recs:
+            for k, v in rec.items():
+                if k in cols and v is not None:
+                    try:
+                        pa.array([v], type=cols[k])
+                    except (OverflowError, ValueError, TypeError):
+                        return f"{k} = {v!r}"
+    return "a value"
+
+
+def fit_for_tables(rows: Sequence[LogSummary]) -> list[LogSummary]:
+    """``rows``, with a log whose values its fleet table columns cannot hold (a signal
+    group of 2^64 - 1 or 1e300 in an int64 column) turned into a failed row that says
+    which value: one log's values never take down the fleet tables and index."""
+    from erl_audit import summary
+
+    def fits(sel: Sequence[LogSummary]) -> bool:
+        try:
+            summary.logs_table(sel)
+            summary.findings_table(sel)
+        except (OverflowError, ValueError, TypeError):  # ArrowInvalid is a ValueError
+            return False
+        return True
+
+    if fits(rows):
+        return list(rows)
+    out: list[LogSummary] = []
+    for r in rows:
+        if not r.error and not fits([r]):
+            bad = _unfit_value(r)
+            r = replace(
+                summary.failed_summary(
+                    r.path,
+                    f"Log {r.log_id!r} holds {bad[:200]}, which the fleet tables cannot hold "
+                    f"(out of range for its column); its own outputs are in {r.key or '-'}/.",
+                ),
+                log_id=r.log_id,
+                key=r.key,
+                out_dir=r.out_dir,
+            )
+        out.append(r)
+    return out
+
+
 @dataclass
 class FleetStats:
     failed: int = 0

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import re
 import sys
-from typing import TextIO
+from typing import Any, TextIO
 
 #: C0 controls but tab and newline, DEL, C1 controls, bidi embeddings/overrides/isolates,
 #: the directional marks and the line/paragraph separators
@@ -30,7 +30,18 @@ def term_safe(text: str, *, one_line: bool = False) -> str:
     return (_UNSAFE_ONE_LINE if one_line else _UNSAFE).sub(_escape, text)
 
 
+def cell(value: str) -> str:
+    """One value (a file name, a log id, an error sentence) for a line: every control
+    character escaped, line breaks and tabs included."""
+    return term_safe(value, one_line=True)
+
+
 def say(text: str, *, err: bool = False, file: TextIO | None = None) -> None:
     """Print ``text`` (a line or lines) safely to stdout, or stderr with ``err``."""
     stream = file if file is not None else sys.stderr if err else sys.stdout
     print(term_safe(text), file=stream, flush=err)
+
+
+def progress_wanted(ns: Any) -> bool:
+    """Progress bars only on a terminal (stderr), and never with ``--quiet``."""
+    return not getattr(ns, "quiet", False) and sys.stderr.isatty()

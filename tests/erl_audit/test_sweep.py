@@ -204,7 +204,7 @@ def test_sweep_cli_two_parameters_and_bad_log(sweep_dir: Path, tmp_path: Path) -
     code = cli.main(
         ["sweep", str(src), "--set", "tau_safe=0.4,0.5", "--set", "kappa=0.6,1.0", "-o", str(out)]
     )
-    assert code == exit_codes.EXIT_FINDINGS  # a log could not be read
+    assert code == exit_codes.EXIT_INCOMPLETE  # a log could not be read (DESIGN §9: 4)
     df = pd.read_parquet(out / "sweep.parquet")
     assert list(zip(df.tau_safe, df.kappa, strict=True)) == [
         (0.4, 0.6),
