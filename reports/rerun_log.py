@@ -73,6 +73,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import re
 import shutil
 import signal
 import socket
@@ -725,13 +726,115 @@ def _rrd_files(rrd_path: str | os.PathLike[str] | Sequence[str | os.PathLike[str
             raise InputError(f"The recording {str(p)!r} does not exist.")
     if not files:
         raise InputError("No recording to view was given.")
+    for f in files:
+        if not _is_rrd(f):
+            raise InputError(
+                f"{str(f)!r} is not a Rerun recording (an .rrd file starts with the RRF "
+                "header); give an .rrd written by erl-audit, or a log to audit and view."
+            )
     return files
+
+
+#: first bytes of a Rerun recording file ("RRF" and a format digit: RRF2 since 0.2x)
+_RRD_MAGIC = b"RRF"
+
+
+def _is_rrd(path: Path) -> bool:
+    """Whether ``path`` is a regular file starting with the Rerun recording header."""
+    if not path.is_file():
+        return False
+    with path.open("rb") as fh:
+        head = fh.read(4)
+    return head[:3] == _RRD_MAGIC and head[3:4].isdigit()
 
 
 def _free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+#: how many ports after a busy one :func:`_pick_port` tries
+PORT_TRIES = 20
+
+
+def _port_free(port: int) -> bool:
+    """Whether a server could listen on 127.0.0.1:``port`` now (bound as servers bind,
+    with SO_REUSEADDR, so a port held by a listener is busy, one in TIME_WAIT is not)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
+
+
+def _pick_port(port: int, what: str, avoid: int = -1) -> tuple[int, str]:
+    """``port`` when free (0: any free port), else the next free one after it; with a
+    sentence saying so when it moved. A usage error when none of them is free."""
+    if port == 0:
+        return _free_port(), ""
+    for candidate in range(port, min(port + PORT_TRIES, 65535) + 1):
+        if candidate != avoid and _port_free(candidate):
+            moved = (
+                f"Port {port} ({what}) is in use by another program; using {candidate}."
+                if candidate != port
+                else ""
+            )
+            return candidate, moved
+    raise UsageError(
+        f"Ports {port}-{port + PORT_TRIES} on 127.0.0.1 are all in use; give a free {what} "
+        "port (0: any free port)."
+    )
+
+
+def _listening_inodes(port: int) -> set[str] | None:
+    """Socket inodes listening on TCP ``port`` (Linux ``/proc/net/tcp*``); None elsewhere."""
+    found: set[str] = set()
+    tables = [Path("/proc/net/tcp"), Path("/proc/net/tcp6")]
+    if not tables[0].exists():
+        return None
+    for table in tables:
+        try:
+            lines = table.read_text(encoding="ascii").splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            cols = line.split()
+            if len(cols) > 9 and cols[3] == "0A" and int(cols[1].rsplit(":", 1)[1], 16) == port:
+                found.add(cols[9])
+    return found
+
+
+def _owns_port(pid: int, port: int) -> bool:
+    """Whether process ``pid`` holds the socket listening on ``port`` (True where this
+    cannot be checked: no ``/proc``)."""
+    inodes = _listening_inodes(port)
+    if inodes is None:
+        return True
+    try:
+        fds = os.listdir(f"/proc/{pid}/fd")
+    except OSError:
+        return False
+    for fd in fds:
+        try:
+            target = os.readlink(f"/proc/{pid}/fd/{fd}")
+        except OSError:
+            continue
+        if target.startswith("socket:[") and target[8:-1] in inodes:
+            return True
+    return False
+
+
+_ANSI = re.compile(r"\x1b\[[0-?]*[ -/]*[@-~]|\x1b[@-_]|[\x00-\x08\x0b-\x1f\x7f]")
+
+
+def _viewer_said(log: Path) -> str:
+    """The last line the viewer wrote, without terminal colour codes (for one sentence)."""
+    text = _ANSI.sub("", log.read_text(encoding="utf-8", errors="replace"))
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    return lines[-1][-300:] if lines else "nothing"
 
 
 def _has_display() -> bool:
@@ -751,6 +854,8 @@ class ViewerHandle:
     files: tuple[Path, ...]
     grpc_url: str | None = None
     _home: tempfile.TemporaryDirectory[str] | None = field(default=None, repr=False)
+    #: sentences for the user (e.g. a busy port replaced by the next free one)
+    notes: tuple[str, ...] = ()
 
     @property
     def running(self) -> bool:
@@ -805,9 +910,11 @@ def serve_viewer(
 
     With a display (``DISPLAY``/``WAYLAND_DISPLAY``; or ``open_native=True``) this opens
     the native viewer. Otherwise it serves the web viewer on 127.0.0.1 only, waits until
-    it answers HTTP, and returns a handle whose ``url`` opens the recording in a browser.
-    A port of 0 picks a free one. Analytics of the viewer go to a temporary config with
-    analytics disabled, so nothing is sent anywhere.
+    it answers HTTP, checks that the process listening on the ports is the viewer it
+    started (not another program, nor an earlier ``erl-audit view``), and returns a handle
+    whose ``url`` opens the recording in a browser. A port of 0 picks a free one; a busy
+    port is replaced by the next free one (``handle.notes`` says so). Analytics of the
+    viewer go to a temporary config with analytics disabled, so nothing is sent anywhere.
     """
     files = _rrd_files(rrd_path)
     native = _has_display() if open_native is None else open_native
@@ -826,8 +933,9 @@ def serve_viewer(
         if native:
             proc = subprocess.Popen([str(binary), *map(str, files)], env=env)
             return ViewerHandle(str(files[0]), "native", proc, tuple(files), None, home)
-        web = web_port or _free_port()
-        grpc = grpc_port or _free_port()
+        web, moved_web = _pick_port(web_port, "--web-port")
+        grpc, moved_grpc = _pick_port(grpc_port, "--grpc-port", avoid=web)
+        notes = tuple(n for n in (moved_web, moved_grpc) if n)
         grpc_url = f"rerun+http://127.0.0.1:{grpc}/proxy"
         cmd = [
             str(binary),
@@ -845,19 +953,25 @@ def serve_viewer(
         with log.open("wb") as sink:
             proc = subprocess.Popen(cmd, env=env, stdout=sink, stderr=subprocess.STDOUT)
         url = f"http://127.0.0.1:{web}/?url={urllib.parse.quote(grpc_url, safe='')}"
-        handle = ViewerHandle(url, "web", proc, tuple(files), grpc_url, home)
+        handle = ViewerHandle(url, "web", proc, tuple(files), grpc_url, home, notes)
     except BaseException:
         home.cleanup()
         raise
     try:
         _wait_http(f"http://127.0.0.1:{web}/", proc, startup_timeout_s)
     except BaseException:
-        tail = log.read_text(encoding="utf-8", errors="replace")[-400:].strip()
+        said = _viewer_said(log)
         handle.stop()
         raise UsageError(
             f"The Rerun web viewer did not start on 127.0.0.1:{web} (gRPC {grpc}); "
-            f"is a port in use? Try --web-port/--grpc-port. Viewer said: {tail or 'nothing'}"
+            f"try other --web-port/--grpc-port values (the viewer said: {said})."
         ) from None
+    if not (_owns_port(proc.pid, web) and _owns_port(proc.pid, grpc)):
+        handle.stop()
+        raise UsageError(
+            f"Another program answers on 127.0.0.1:{web} or {grpc}, not the viewer erl-audit "
+            "started; give free ports with --web-port/--grpc-port (0: any free port)."
+        )
     return handle
 
 
@@ -897,6 +1011,8 @@ def run_view(
             rrd_path, web_port=web_port, grpc_port=grpc_port, open_native=open_native
         )
         try:
+            for note in handle.notes:
+                say(note)
             if handle.mode == "web":
                 say(f"Rerun web viewer (127.0.0.1 only): {handle.url}")
                 say("Press Ctrl-C to stop.")

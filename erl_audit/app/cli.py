@@ -462,6 +462,7 @@ def raise_input(message: str) -> None:
 
 
 def cmd_simulate(ns: argparse.Namespace) -> int:
+    from erl_audit.app.outdir import prepare_out_dir
     from erl_audit.simulate import SCENARIOS, VARIANTS, simulate
     from readers.native_csv import write_csv
     from readers.native_mcap import write_mcap
@@ -472,8 +473,7 @@ def cmd_simulate(ns: argparse.Namespace) -> int:
             raise UsageError(f"Unknown scenario {s!r}; choose from {', '.join(SCENARIOS)}.")
     variants = ns.variant or list(VARIANTS)
     formats = ns.formats or ["mcap", "csv"]
-    out: Path = ns.out
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare_out_dir(ns.out)
     n = 0
     for s in ids:
         for v in variants:
@@ -511,26 +511,38 @@ def cmd_info(ns: argparse.Namespace) -> int:
 
 
 def cmd_view(ns: argparse.Namespace) -> int:
+    """Show .rrd files, or logs audited on the fly into a temporary .rrd (removed when the
+    viewer ends, however the command ends short of kill -9)."""
+    import shutil
+    import tempfile
+
+    import readers
     from reports.rerun_log import run_view
 
-    rrds: list[Path] = []
-    for p in ns.path:
-        if p.suffix == ".rrd":
-            if not p.exists():
-                raise UsageError(f"No such file: {str(p)!r}.")
-            rrds.append(p)
-            continue
-        import tempfile
+    tmp: Path | None = None
+    try:
+        rrds: list[Path] = []
+        for p in ns.path:
+            if p.suffix == ".rrd" or (p.is_dir() and readers.reader_for(p) is None):
+                rrds.append(p)  # checked by the viewer: exists, and holds recordings
+                continue
+            from erl_audit.engine import audit
+            from reports.rerun_log import write_rrd
 
-        from erl_audit.engine import audit
-        from reports.rerun_log import write_rrd
-
-        result = audit(open_log(p, ns.mapping, ns.route), load_config(ns.config))
-        tmp = Path(tempfile.mkdtemp(prefix="erl-audit-view-"))
-        rrds.append(write_rrd(result, tmp / "audit.rrd"))
-    return run_view(
-        rrds, web_port=ns.web_port, grpc_port=ns.grpc_port, open_native=False if ns.web else None
-    )
+            result = audit(open_log(p, ns.mapping, ns.route), load_config(ns.config))
+            if tmp is None:
+                tmp = Path(tempfile.mkdtemp(prefix="erl-audit-view-"))
+            rrds.append(write_rrd(result, tmp / f"{len(rrds):03d}" / "audit.rrd"))
+        return run_view(
+            rrds,
+            web_port=ns.web_port,
+            grpc_port=ns.grpc_port,
+            open_native=False if ns.web else None,
+            echo=say,
+        )
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
 
 
 def cmd_config(ns: argparse.Namespace) -> int:
