@@ -13,13 +13,14 @@ from __future__ import annotations
 
 import argparse
 import sys
-import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from _typeshed import SupportsWrite
+
+    from erl_audit.summary import LogSummary
 
 from erl_audit.app.exit_codes import (
     EXIT_FINDINGS,
@@ -37,10 +38,8 @@ from erl_audit.app.pipeline import (
     process_log,
     staged_summary,
 )
-from erl_audit.app.sweep import cmd_sweep
 from erl_audit.app.terminal import cell, progress_wanted, say, term_safe
 from erl_audit.errors import ErlAuditError, UsageError
-from erl_audit.summary import LogSummary
 
 _EPILOG_MAIN = """\
 examples:
@@ -545,6 +544,12 @@ def cmd_view(ns: argparse.Namespace) -> int:
             shutil.rmtree(tmp, ignore_errors=True)
 
 
+def cmd_sweep(ns: argparse.Namespace) -> int:
+    from erl_audit.app.sweep import cmd_sweep as run
+
+    return run(ns)
+
+
 def cmd_config(ns: argparse.Namespace) -> int:
     print(load_config(ns.config).to_toml(), end="")
     return EXIT_OK
@@ -575,6 +580,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("interrupted.", file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception:
+        import traceback
+
         say(traceback.format_exc().rstrip("\n"), err=True)
         print(
             "error: internal error in erl-audit (a bug: please report it with the traceback above).",

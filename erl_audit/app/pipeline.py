@@ -10,10 +10,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from erl_audit.errors import UsageError
-from erl_audit.summary import LogSummary
+
+if TYPE_CHECKING:
+    from erl_audit.summary import LogSummary
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
+import subprocess
+import sys
 import tomllib
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -275,3 +278,21 @@ def test_config_output_is_commented_and_loads_back(
     (tmp_path / "c.toml").write_text(text, encoding="utf-8")
     assert AuditConfig.from_toml(tmp_path / "c.toml") == AuditConfig()
     assert tomllib.loads(text)["audit"]["tau_safe"] == 0.45
+
+
+def test_cli_start_up_imports_no_heavy_module() -> None:
+    """`erl-audit --version` / `--help` stay fast: the parser's import chain loads none of
+    numpy, pandas, pyarrow, rerun, dask (they load inside the subcommand that needs them)."""
+    heavy = ("numpy", "pandas", "pyarrow", "rerun", "dask", "distributed", "scipy", "jinja2")
+    code = (
+        "import sys\n"
+        "from erl_audit.app.cli import build_parser\n"
+        "build_parser().format_help()\n"
+        f"print(sorted(m for m in {heavy!r} if m in sys.modules))\n"
+    )
+    root = Path(__file__).resolve().parents[3]
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    done = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
+    assert done.stdout == "[]\n"
