@@ -5,8 +5,10 @@ The project's own errors (:class:`~erl_audit.errors.ErlAuditError`) become
 ``error: <sentence>`` and exit code 2 here, in one place; anything else is a bug and exits 3
 with its traceback.
 
-Exit codes: 0 clean, 1 findings at or above ``--fail-on`` (or a log failed in a fleet),
-2 bad input or usage, 3 internal error.
+Exit codes (DESIGN §9, :mod:`erl_audit.app.exit_codes`): 0 clean, 1 findings at or above
+``--fail-on``, 2 bad input or usage, 3 internal error, 4 a log of the fleet could not be read
+(over 1), 130 interrupted. Everything printed goes through :func:`erl_audit.app.terminal.say`
+(control characters escaped).
 """
 
 from __future__ import annotations

@@ -68,25 +68,27 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
         write_atomic(
             out / "sweep.html", lambda p: write_sweep(summary, points, results, p, base=base)
         )
-    keys = list(points[0])
-    head = "  ".join(f"{k:>10}" for k in keys)
-    say(f"{head}  required  before_bar  missed  late  spurious  prevented  ΔE [kJ]")
-    for s in summary:
-        vals = "  ".join(f"{s[k]!s:>10}" for k in keys)
-        say(
-            f"{vals}  {s['required']:>8}  {s['before_bar']:>10}  {s['missed']:>6}  {s['late']:>4}  "
-            f"{s['spurious']:>8}  {s['hazards_prevented']:>9}  {s['energy_delta_kj']:>7.1f}"
-        )
+    if not ns.quiet:
+        keys = list(points[0])
+        head = "  ".join(f"{k:>10}" for k in keys)
+        say(f"{head}  required  before_bar  missed  late  spurious  prevented  ΔE [kJ]")
+        for s in summary:
+            vals = "  ".join(f"{s[k]!s:>10}" for k in keys)
+            say(
+                f"{vals}  {s['required']:>8}  {s['before_bar']:>10}  {s['missed']:>6}  {s['late']:>4}  "
+                f"{s['spurious']:>8}  {s['hazards_prevented']:>9}  {s['energy_delta_kj']:>7.1f}"
+            )
     failed = [r for r in results if r.error]
     for r in failed:
         say(f"ERROR {cell(r.path)}: {cell(r.error)}", err=True)
     for tb in stats.tracebacks:
         say(tb, err=True)
-    say(
-        f"{len(results) - len(failed)} log(s) swept over {len(points)} point(s), "
-        f"{len(failed)} failed; {out / 'sweep.html'}",
-        err=True,
-    )
+    if not ns.quiet:
+        say(
+            f"{len(results) - len(failed)} log(s) swept over {len(points)} point(s), "
+            f"{len(failed)} failed; {out / 'sweep.html'}",
+            err=True,
+        )
     if stats.internal:
         return EXIT_INTERNAL
     return EXIT_INCOMPLETE if failed else EXIT_OK
