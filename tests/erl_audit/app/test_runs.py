@@ -127,11 +127,14 @@ def test_second_run_on_a_locked_folder_is_refused(
     assert sorted(p.name for p in out.iterdir()) == [".erl-audit.lock"]  # nothing touched
 
 
-def test_concurrent_runs_one_refused_the_other_complete(two_logs: Path, tmp_path: Path) -> None:
+def test_concurrent_runs_one_refused_the_other_complete(
+    ten_logs: Path, two_logs: Path, tmp_path: Path
+) -> None:
     """The reproduction: two runs on one output folder. The second is refused while the
-    first holds the lock; the first finishes with every indexed folder present."""
+    first (ten logs, so that it is still running) holds the lock; the first finishes with
+    every indexed folder present."""
     out = tmp_path / "out"
-    first = _cli_process("audit", str(two_logs), "-o", str(out), "--no-rrd", "--jobs", "1")
+    first = _cli_process("audit", str(ten_logs), "-o", str(out), "--no-rrd", "--jobs", "1")
     _wait_for(lambda: out.is_dir() and any(out.glob(".staging-*")))
     second = subprocess.run(
         [sys.executable, "-c", CLI, "audit", str(two_logs), "-o", str(out), "--no-rrd"],
@@ -143,8 +146,8 @@ def test_concurrent_runs_one_refused_the_other_complete(two_logs: Path, tmp_path
     _, err1 = first.communicate(timeout=300)
     assert second.returncode == EXIT_INPUT, second.stderr
     assert "Another erl-audit run is writing" in second.stderr
-    assert first.returncode == EXIT_OK, err1
-    assert _log_folders(out) == ["S0_erl_gated", "S5_erl_gated"]
+    assert first.returncode == EXIT_FINDINGS, err1  # S3 eco_only: critical
+    assert _log_folders(out) == sorted(simulate_key(f"{s}.mcap") for s in SCENARIOS)
     page = (out / "index.html").read_text(encoding="utf-8")
     for key in _log_folders(out):
         assert f'href="{key}/report.html"' in page and (out / key / "report.html").is_file()
