@@ -5,31 +5,46 @@ The project's own errors (:class:`~erl_audit.errors.ErlAuditError`) become
 ``error: <sentence>`` and exit code 2 here, in one place; anything else is a bug and exits 3
 with its traceback.
 
-Exit codes: 0 clean, 1 findings at or above ``--fail-on`` (or a log failed in a fleet),
-2 bad input or usage, 3 internal error.
+Exit codes (DESIGN §9, :mod:`erl_audit.app.exit_codes`): 0 clean, 1 findings at or above
+``--fail-on``, 2 bad input or usage, 3 internal error, 4 a log of the fleet could not be read
+(over 1), 130 interrupted. Everything printed goes through :func:`erl_audit.app.terminal.say`
+(control characters escaped).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from erl_audit.app import report as report_command
 from erl_audit.app.diff import add_diff_parser, run_diff
-from erl_audit.app.exit_codes import EXIT_FINDINGS, EXIT_INPUT, EXIT_INTERNAL, EXIT_OK
+
+if TYPE_CHECKING:
+    from _typeshed import SupportsWrite
+
+    from erl_audit.summary import LogSummary
+
+from erl_audit.app.exit_codes import (
+    EXIT_FINDINGS,
+    EXIT_INCOMPLETE,
+    EXIT_INPUT,
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+)
 from erl_audit.app.pipeline import (
     AuditOptions,
     find_logs,
     load_config,
     open_log,
     process_log,
+    staged_summary,
 )
-from erl_audit.app.sweep import cmd_sweep
+from erl_audit.app.terminal import cell, progress_wanted, say, term_safe
 from erl_audit.errors import ErlAuditError, UsageError
-from erl_audit.summary import LogSummary
 
 _EPILOG_MAIN = """\
 examples:
@@ -57,7 +72,12 @@ def _add_monitor(p: argparse.ArgumentParser) -> None:
 def _add_execution(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
     g = p.add_argument_group("execution")
     g.add_argument(
-        "--jobs", type=int, default=0, help="parallel workers (default: number of cores)"
+        "-j",
+        "--jobs",
+        type=int,
+        default=0,
+        metavar="N",
+        help="parallel workers (default 0: one per core)",
     )
     g.add_argument(
         "--engine",
@@ -71,8 +91,26 @@ def _add_execution(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
     return g
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with control characters of its messages (they quote the arguments)
+    escaped like every other line erl-audit prints."""
+
+    def _print_message(self, message: str, file: SupportsWrite[str] | None = None) -> None:
+        if message:
+            (file or sys.stderr).write(term_safe(message))
+
+
+def _add_quiet(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "-q",
+        "--quiet",
+        action="store_true",
+        help="print errors only: no progress bar (shown on a terminal only anyway), no table",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="erl-audit",
         description="Audit drive logs against the Integrity-Gated Eco-CACC trust monitor (ERL).",
         epilog=_EPILOG_MAIN,
@@ -80,7 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     from erl_audit import __version__
 
-    parser.add_argument("--version", action="version", version=f"erl-audit {__version__}")
+    parser.add_argument("-V", "--version", action="version", version=f"erl-audit {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     pa = sub.add_parser(
@@ -125,6 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
     gr.add_argument(
         "--force", action="store_true", help="re-audit logs whose input and config are unchanged"
     )
+    _add_quiet(pa)
 
     pi = sub.add_parser(
         "info",
@@ -132,7 +171,7 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="examples:\n  erl-audit info drive.mcap\n  erl-audit info drive.mcap --mapping-template map.toml\n",
     )
-    pi.add_argument("path", type=Path, metavar="PATH")
+    pi.add_argument("path", type=Path, metavar="PATH", help="a log file or a CSV log folder")
     _add_input(pi)
     pi.add_argument(
         "--mapping-template", type=Path, metavar="FILE", help="write a mapping file to start from"
@@ -165,11 +204,31 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="examples:\n  erl-audit view audit_out/S3_eco_only/audit.rrd\n  erl-audit view sample_logs/S3_eco_only.mcap\n",
     )
-    pv.add_argument("path", nargs="+", type=Path, metavar="PATH")
+    pv.add_argument(
+        "path",
+        nargs="+",
+        type=Path,
+        metavar="PATH",
+        help="an .rrd file, a folder of them (an audit output), or a log (audited first)",
+    )
     _add_input(pv)
     _add_monitor(pv)
-    pv.add_argument("--web-port", type=int, default=9090)
-    pv.add_argument("--grpc-port", type=int, default=9876)
+    pv.add_argument(
+        "--web-port",
+        type=int,
+        default=9090,
+        metavar="PORT",
+        help="port of the web viewer page on 127.0.0.1 (default 9090; 0: any free port; "
+        "when busy, the next free port is used)",
+    )
+    pv.add_argument(
+        "--grpc-port",
+        type=int,
+        default=9876,
+        metavar="PORT",
+        help="port the viewer streams the recording on, 127.0.0.1 (default 9876; 0: any free "
+        "port; when busy, the next free port is used)",
+    )
     pv.add_argument(
         "--web", action="store_true", help="serve the web viewer even when a display exists"
     )
@@ -181,23 +240,40 @@ def build_parser() -> argparse.ArgumentParser:
         "sweep",
         help="re-run monitor and gate over a parameter grid (which τ_safe should this fleet use?)",
         formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="examples:\n  erl-audit sweep sample_logs --set tau_safe=0.30:0.60:0.05 -o sweep_out\n",
+        epilog="examples:\n  erl-audit sweep sample_logs --set tau_safe=0.30:0.60:0.05 -o sweep_out\n"
+        "  erl-audit sweep sample_logs --set tau_safe=0.4,0.5 --set gate_policy=latch,hysteresis\n",
     )
-    pw.add_argument("paths", nargs="+", type=Path, metavar="PATH")
+    pw.add_argument(
+        "paths",
+        nargs="+",
+        type=Path,
+        metavar="PATH",
+        help="a log file, a CSV log folder, or a folder of logs",
+    )
     pw.add_argument(
         "--set",
         action="append",
         default=[],
-        metavar="KEY=A:B:STEP",
+        metavar="KEY=VALUES",
         dest="grid",
-        help="a parameter range",
+        help="values of one configuration key (see `erl-audit config`): KEY=A:B:STEP "
+        "(A to B inclusive in steps of STEP), KEY=v1,v2,... (a list; also for text keys) or "
+        "KEY=v; repeat --set for a grid over several keys (every combination)",
     )
     _add_input(pw)
     _add_monitor(pw)
-    pw.add_argument("-o", "--out", type=Path, default=Path("sweep_out"))
+    pw.add_argument(
+        "-o",
+        "--out",
+        type=Path,
+        default=Path("sweep_out"),
+        help="output folder: sweep.parquet, sweep_approaches.parquet, sweep.html "
+        "(default: sweep_out)",
+    )
     _add_execution(pw)
     add_diff_parser(sub)
     report_command.add_parser(sub)
+    _add_quiet(pw)
     return parser
 
 
@@ -209,24 +285,24 @@ def table_i(rows: Sequence[LogSummary]) -> str:
     """The summary in the shape of the paper's Table I, one row per log file: the trigger,
     the ERL-gated clearance and energy (labelled: recorded when the vehicle was gated, else
     the counterfactual), and beside them what the recorded drive did."""
-    w = max([28, *(len(Path(r.path).name) for r in rows)])
+    names = [cell(Path(r.path).name) for r in rows]
+    w = max([28, *(len(n) for n in names)])
     head = (
         f"{'log':<{w}} {'scenario':<9} {'trigger [s]':>11} {'gated clear. [m]':>16} "
         f"{'gated E [kJ]':>12}  {'gated from':<14} {'recorded clear. [m]':>19} "
         f"{'ran red':>7} {'min gap [m]':>11}  verdict"
     )
     lines = [head, "-" * len(head)]
-    for r in rows:
-        name = Path(r.path).name
+    for r, name in zip(rows, names, strict=True):
         if r.error:
-            lines.append(f"{name:<{w}} ERROR: {r.error}")
+            lines.append(f"{name:<{w}} ERROR: {cell(r.error)}")
             continue
         red = "" if r.recorded_ran_red is None else "ran red" if r.recorded_ran_red else "no"
         lines.append(
-            f"{name:<{w}} {r.scenario[:9]:<9} {_fmt(r.trigger_s, '.1f'):>11} "
-            f"{_fmt(r.clearance_m, '.1f'):>16} {_fmt(r.energy_kj, '.1f'):>12}  {r.gated_from:<14} "
-            f"{_fmt(r.recorded_clearance_m, '.1f'):>19} {red:>7} "
-            f"{_fmt(r.recorded_min_gap_m, '.1f', '-'):>11}  {r.verdict}"
+            f"{name:<{w}} {cell(r.scenario)[:9]:<9} {_fmt(r.trigger_s, '.1f'):>11} "
+            f"{_fmt(r.clearance_m, '.1f'):>16} {_fmt(r.energy_kj, '.1f'):>12}  "
+            f"{cell(r.gated_from):<14} {_fmt(r.recorded_clearance_m, '.1f'):>19} {red:>7} "
+            f"{_fmt(r.recorded_min_gap_m, '.1f', '-'):>11}  {cell(r.verdict)}"
         )
     lines.append("")
     lines.append(
@@ -235,12 +311,6 @@ def table_i(rows: Sequence[LogSummary]) -> str:
         "the logged drive did (clearance > 0: halted before the bar)."
     )
     return "\n".join(lines)
-
-
-def _fails(worst: str, fail_on: str) -> bool:
-    from erl_audit.result import SEVERITY_RANK
-
-    return fail_on != "never" and SEVERITY_RANK[worst] >= SEVERITY_RANK[fail_on]
 
 
 def _fleet_root(paths: Sequence[Path]) -> Path | None:
@@ -283,6 +353,8 @@ def cmd_audit(ns: argparse.Namespace) -> int:
 
     from erl_audit import summary
     from erl_audit.app import executors, fleet
+    from erl_audit.app.ci import fails, write_ci_files
+    from erl_audit.app.outdir import locked_run, prepare_out_dir
 
     opts = AuditOptions(
         paths=tuple(ns.paths),
@@ -302,51 +374,96 @@ def cmd_audit(ns: argparse.Namespace) -> int:
     if opts.jobs < 0:
         raise UsageError(f"--jobs must be 0 (one per core) or more, got {opts.jobs}.")
     load_config(opts.config_path)  # a bad config fails once, before any work
-    opts.out.mkdir(parents=True, exist_ok=True)
-    out = opts.out.resolve()
+    out = prepare_out_dir(opts.out)
     # never audit this run's own output folder
     paths = [p for p in find_logs(opts.paths) if not p.resolve().is_relative_to(out)]
     if not paths:
         raise UsageError(f"Found no drive logs outside the output folder {str(opts.out)!r}.")
-    tasks = fleet.plan_tasks(paths, out)
-    engine = "serial" if opts.engine == "local" and len(tasks) == 1 else opts.engine
-    stats = fleet.FleetStats()
-    executor = executors.make_executor(engine, opts.jobs, opts.scheduler)
-    try:
-        rows = fleet.run_fleet(
-            tasks,
-            partial(process_log, opts=opts),
-            executor,
-            lambda t, fail: summary.failed_summary(t.path, fail.message, fail.kind),
-            stats=stats,
+    with locked_run(out) as staging:
+        tasks = fleet.plan_tasks(paths, out, staging)
+        engine = "serial" if opts.engine == "local" and len(tasks) == 1 else opts.engine
+        stats = fleet.FleetStats()
+        executor = executors.make_executor(engine, opts.jobs, opts.scheduler)
+        interrupted = False
+        try:
+            rows = fleet.run_fleet(
+                tasks,
+                partial(process_log, opts=opts),
+                executor,
+                lambda t, fail: summary.failed_summary(t.path, fail.message, fail.kind),
+                progress=progress_wanted(ns),
+                stats=stats,
+            )
+        except fleet.FleetInterrupted as stop:
+            # a log is finished when its outputs are complete in staging, even if its
+            # summary was still on the way from the worker
+            interrupted = True
+            staged = [
+                r if r is not None else staged_summary(t, opts)
+                for t, r in zip(tasks, stop.results, strict=True)
+            ]
+            rows = [r for r in staged if r is not None]
+        finally:
+            executor.close()
+        rows = fleet.assign_folders(rows, out, _fleet_root(opts.paths), staging)
+        rows = fleet.fit_for_tables(rows)
+        failed = [r for r in rows if r.error]
+        single_input = len(paths) == 1 and bool(failed) and failed[0].error_kind == "input"
+        code = (
+            EXIT_INTERRUPTED
+            if interrupted
+            else EXIT_INPUT
+            if single_input
+            else EXIT_INTERNAL
+            if stats.internal
+            else EXIT_INCOMPLETE
+            if failed
+            else EXIT_FINDINGS
+            if any(fails(r.worst, opts.fail_on) for r in rows)
+            else EXIT_OK
         )
-    finally:
-        executor.close()
-    rows = fleet.assign_folders(rows, out, _fleet_root(opts.paths))
-    summary.write_tables(rows, out)
-    ignored = _ignored_files(opts.paths, paths, out)
+        ignored = _ignored_files(opts.paths, paths, out)
+        _write_fleet(rows, out, ignored, executor)
+        write_ci_files(rows, out, exit_code=code, fail_on=opts.fail_on, planned=len(tasks))
+    if interrupted:
+        say(
+            f"interrupted: {len(rows)} of {len(tasks)} log(s) finished and are kept in "
+            f"{out} (indexed in {out / 'index.html'}); run the same command again to audit "
+            "the others.",
+            err=True,
+        )
+        return code
+    if not ns.quiet:
+        n_skip = sum(1 for r in rows if r.status == "skipped")
+        say(table_i(rows))
+        say(
+            f"{len(rows) - n_skip - len(failed)} audited, {n_skip} unchanged (skipped), "
+            f"{len(failed)} failed; {len(ignored)} other file(s) ignored; "
+            f"fleet index: {out / 'index.html'}",
+            err=True,
+        )
+    for tb in stats.tracebacks:
+        say(tb, err=True)
+    if single_input:
+        raise_input(failed[0].error)
+    return code
+
+
+def _write_fleet(
+    rows: Sequence[LogSummary], out: Path, ignored: Sequence[str], executor: Any
+) -> None:
+    """The fleet files of ``out``, each written atomically: the tables and the index."""
+    from erl_audit import summary
+    from erl_audit.app.outdir import write_atomic
     from reports.fleet_html import write_index
 
-    write_index(
-        rows, out / "index.html", ignored=ignored, engine=executor.name, workers=executor.workers
+    summary.write_tables(rows, out)  # each one atomically (tmp file, os.replace)
+    write_atomic(
+        out / "index.html",
+        lambda p: write_index(
+            rows, p, ignored=ignored, engine=executor.name, workers=executor.workers
+        ),
     )
-    print(table_i(rows))
-    n_skip = sum(1 for r in rows if r.status == "skipped")
-    failed = [r for r in rows if r.error]
-    print(
-        f"{len(rows) - n_skip - len(failed)} audited, {n_skip} unchanged (skipped), "
-        f"{len(failed)} failed; {len(ignored)} other file(s) ignored; "
-        f"fleet index: {out / 'index.html'}",
-        file=sys.stderr,
-    )
-    for tb in stats.tracebacks:
-        print(tb, file=sys.stderr)
-    if len(paths) == 1 and failed and failed[0].error_kind == "input":
-        raise_input(failed[0].error)
-    if stats.internal:
-        return EXIT_INTERNAL
-    bad = any(_fails(r.worst, opts.fail_on) for r in rows if not r.error)
-    return EXIT_FINDINGS if failed or bad else EXIT_OK
 
 
 def raise_input(message: str) -> None:
@@ -356,6 +473,7 @@ def raise_input(message: str) -> None:
 
 
 def cmd_simulate(ns: argparse.Namespace) -> int:
+    from erl_audit.app.outdir import prepare_out_dir
     from erl_audit.simulate import SCENARIOS, VARIANTS, simulate
     from readers.native_csv import write_csv
     from readers.native_mcap import write_mcap
@@ -366,8 +484,7 @@ def cmd_simulate(ns: argparse.Namespace) -> int:
             raise UsageError(f"Unknown scenario {s!r}; choose from {', '.join(SCENARIOS)}.")
     variants = ns.variant or list(VARIANTS)
     formats = ns.formats or ["mcap", "csv"]
-    out: Path = ns.out
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare_out_dir(ns.out)
     n = 0
     for s in ids:
         for v in variants:
@@ -379,7 +496,7 @@ def cmd_simulate(ns: argparse.Namespace) -> int:
             if "csv" in formats:
                 write_csv(log, out / f"{name}_csv")
                 n += 1
-    print(f"wrote {n} log(s) to {out}")
+    say(f"wrote {n} log(s) to {out}")
     return EXIT_OK
 
 
@@ -392,40 +509,58 @@ def cmd_info(ns: argparse.Namespace) -> int:
 
         lmap = None if ns.mapping is None else load_mapping(ns.mapping)
         text = info(ns.path, mapping=lmap, template=ns.mapping_template)
-        print(text)
+        say(text)
         return EXIT_OK
     log = open_log(ns.path, ns.mapping, ns.route)
-    print(f"log {log.meta.log_id!r}  frame {log.frame}  {log.message_count} rows")
+    say(f"log {log.meta.log_id!r}  frame {log.frame}  {log.message_count} rows")
     for name, t in log.channels.items():
         span = (int(t.t_ns[-1]) - int(t.t_ns[0])) / 1e9
         rate = (len(t) - 1) / span if span > 0 else 0.0
         src = log.meta.channel_map.get(name, "")
-        print(f"  {name:<10} {len(t):>8} rows  {rate:7.2f} Hz  {span:8.1f} s  {src}")
+        say(f"  {cell(name):<10} {len(t):>8} rows  {rate:7.2f} Hz  {span:8.1f} s  {cell(src)}")
     return EXIT_OK
 
 
 def cmd_view(ns: argparse.Namespace) -> int:
+    """Show .rrd files, or logs audited on the fly into a temporary .rrd (removed when the
+    viewer ends, however the command ends short of kill -9)."""
+    import shutil
+    import tempfile
+
+    import readers
     from reports.viewer import run_view
 
-    rrds: list[Path] = []
-    for p in ns.path:
-        if p.suffix == ".rrd":
-            if not p.exists():
-                raise UsageError(f"No such file: {str(p)!r}.")
-            rrds.append(p)
-            continue
-        import tempfile
+    tmp: Path | None = None
+    try:
+        rrds: list[Path] = []
+        for p in ns.path:
+            if p.suffix == ".rrd" or (p.is_dir() and readers.reader_for(p) is None):
+                rrds.append(p)  # checked by the viewer: exists, and holds recordings
+                continue
+            from erl_audit.artifacts import roundtrip
+            from erl_audit.engine import audit
+            from reports.rerun_log import write_rrd
 
-        from erl_audit.artifacts import roundtrip
-        from erl_audit.engine import audit
-        from reports.rerun_log import write_rrd
+            result = roundtrip(audit(open_log(p, ns.mapping, ns.route), load_config(ns.config)))
+            if tmp is None:
+                tmp = Path(tempfile.mkdtemp(prefix="erl-audit-view-"))
+            rrds.append(write_rrd(result, tmp / f"{len(rrds):03d}" / "audit.rrd"))
+        return run_view(
+            rrds,
+            web_port=ns.web_port,
+            grpc_port=ns.grpc_port,
+            open_native=False if ns.web else None,
+            echo=say,
+        )
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
 
-        result = roundtrip(audit(open_log(p, ns.mapping, ns.route), load_config(ns.config)))
-        tmp = Path(tempfile.mkdtemp(prefix="erl-audit-view-"))
-        rrds.append(write_rrd(result, tmp / "audit.rrd"))
-    return run_view(
-        rrds, web_port=ns.web_port, grpc_port=ns.grpc_port, open_native=False if ns.web else None
-    )
+
+def cmd_sweep(ns: argparse.Namespace) -> int:
+    from erl_audit.app.sweep import cmd_sweep as run
+
+    return run(ns)
 
 
 def cmd_config(ns: argparse.Namespace) -> int:
@@ -454,13 +589,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return COMMANDS[ns.command](ns)
     except ErlAuditError as err:
-        print(f"error: {err}", file=sys.stderr)
+        say(f"error: {cell(str(err))}", err=True)
         return EXIT_INPUT
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return EXIT_INPUT
+        print("interrupted.", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except Exception:
-        traceback.print_exc()
+        import traceback
+
+        say(traceback.format_exc().rstrip("\n"), err=True)
         print(
             "error: internal error in erl-audit (a bug: please report it with the traceback above).",
             file=sys.stderr,

@@ -12,11 +12,13 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from erl_audit.app.exit_codes import EXIT_OK
 from erl_audit.errors import UsageError
-from erl_audit.summary import LogSummary
+
+if TYPE_CHECKING:
+    from erl_audit.summary import LogSummary
 
 _REPORTS = ("report.html", "audit.rrd")
 
@@ -29,7 +31,13 @@ def add_parser(sub: Any) -> None:
         epilog="examples:\n  erl-audit report audit_out                 a fleet folder\n"
         "  erl-audit report audit_out/S3_eco_only     one log's folder\n",
     )
-    p.add_argument("paths", nargs="+", type=Path, metavar="OUT_DIR")
+    p.add_argument(
+        "paths",
+        nargs="+",
+        type=Path,
+        metavar="OUT_DIR",
+        help="an output folder of `erl-audit audit` (one log's folder, or a fleet folder)",
+    )
     p.add_argument("--no-html", action="store_true", help="do not rebuild report.html")
     p.add_argument("--no-rrd", action="store_true", help="do not rebuild audit.rrd")
 
