@@ -80,6 +80,58 @@ class _Damage(Exception):
 _CATCH: tuple[type[BaseException], ...] = (*_DAMAGE, _Damage)
 
 
+@dataclass(frozen=True)
+class ChunkLimit:
+    """The largest uncompressed size a chunk may declare: ``max(floor_bytes, ratio × the
+    file's size)``, and never more than ``ceiling_bytes``. A chunk declaring more is damaged
+    (skipped, counted, reported): honest chunks are a few MiB and compress less than 50×,
+    while a few kilobytes of zstd can declare (and inflate to) gigabytes."""
+
+    floor_bytes: int = 64 << 20
+    ratio: float = 50.0
+    ceiling_bytes: int = 1 << 31
+
+    def __post_init__(self) -> None:
+        if self.floor_bytes < 0 or not self.ratio >= 0 or self.ceiling_bytes < 0:
+            raise ValueError("a chunk limit is non-negative")
+
+    def bytes_for(self, file_size: int) -> int:
+        """The cap for a file of ``file_size`` bytes."""
+        return min(self.ceiling_bytes, max(self.floor_bytes, int(self.ratio * file_size)))
+
+
+def inflate(comp: str, recs: memoryview, usize: int, zstd: zstandard.ZstdDecompressor) -> bytes:
+    """The records of a chunk, decompressed with its declared size ``usize`` as a hard cap:
+    no compression is allowed to produce (or allocate for) more, and a result of another
+    length is damage. Raises _Damage (or one of _DAMAGE)."""
+    if comp == "zstd":
+        try:
+            declared = zstandard.frame_content_size(recs)
+        except zstandard.ZstdError:
+            raise _Damage("the chunk's zstd frame header is corrupt") from None
+        if declared == usize:  # the frame says so too: one exact allocation
+            data = zstd.decompress(recs, max_output_size=usize)
+        elif declared > usize:
+            raise _Damage(
+                f"the chunk declares {usize} uncompressed bytes, its zstd frame {declared}"
+            )
+        else:  # no size in the frame, or several frames: at most one byte more than declared
+            data = zstd.stream_reader(recs, read_across_frames=True).read(usize + 1)
+    elif comp == "lz4":
+        import lz4.frame
+
+        dec = lz4.frame.LZ4FrameDecompressor()
+        data = dec.decompress(bytes(recs), max_length=usize + 1)
+    elif comp == "":
+        data = bytes(recs)
+    else:
+        raise _Damage(f"unknown chunk compression {comp!r}")
+    if len(data) != usize:
+        more = "more than" if len(data) > usize else "not"
+        raise _Damage(f"the chunk decompresses to {more} the {usize} bytes it declares")
+    return data
+
+
 class _Framing(Exception):
     """The record boundaries cannot be trusted from here on: resynchronise."""
 

@@ -88,6 +88,7 @@ from readers._mcap_format import (
     OP_METADATA,
     OP_SCHEMA,
     OP_STATISTICS,
+    ChunkLimit,
     _advise,
     _Damage,
     _data_end,
@@ -99,6 +100,7 @@ from readers._mcap_format import (
     _read_str,
     _read_summary,
     _Summary,
+    inflate,
 )
 from readers._mcap_hash import BACKGROUND_HASH_MIN, _fingerprint, _Hashes, _read_ranges, _sha256
 from readers.plugin import (
@@ -116,8 +118,8 @@ from readers.plugin import (
 #: Messages held per channel before they are decoded into columns (bounds memory).
 BATCH = 65_536
 
-#: Largest chunk this reader will decompress (a garbage size must not allocate gigabytes).
-MAX_CHUNK_BYTES = 1 << 31
+#: The default cap on a chunk's declared uncompressed size (see ChunkLimit).
+CHUNK_LIMIT = ChunkLimit()
 _INT64_MAX = int(np.iinfo(np.int64).max)
 
 #: How far ahead of the scan the kernel is asked to read when chunks are skipped.
@@ -258,9 +260,15 @@ def _concat(channel: str, parts: list[Columns]) -> Columns:
 class _Scan:
     """State of one pass over a memory-mapped MCAP file."""
 
-    def __init__(self, mm: mmap.mmap | bytes, factories: list[DecoderFactory]) -> None:
+    def __init__(
+        self,
+        mm: mmap.mmap | bytes,
+        factories: list[DecoderFactory],
+        limit: ChunkLimit = CHUNK_LIMIT,
+    ) -> None:
         self.mm = mm
         self.size = len(mm)
+        self.max_chunk = limit.bytes_for(self.size)
         self.factories = factories
         self.schemas: dict[int, McapSchema] = {}
         self.channels: dict[int, McapChannel] = {}
@@ -415,6 +423,10 @@ class _Scan:
                 self._channel(data[off + 9 : nxt])
             elif op == OP_SCHEMA:
                 self._schema(data[off + 9 : nxt])
+            elif op < 0x80:  # zeros, or a record that has no place in a chunk
+                raise _Damage(
+                    f"a chunk holds a record of opcode {op:#04x}, which a chunk cannot hold"
+                )
             off = nxt
 
     def _flush(self, cid: int) -> None:
@@ -473,20 +485,12 @@ class _Scan:
         plausible = start <= end <= _INT64_MAX
         recs = body[p + 8 :]
         try:
-            if usize > MAX_CHUNK_BYTES:
-                raise _Damage(f"the chunk claims {usize} uncompressed bytes")
-            if comp == "zstd":
-                data = self._zstd.decompress(recs, max_output_size=usize)
-            elif comp == "lz4":
-                import lz4.frame
-
-                data = lz4.frame.decompress(bytes(recs))
-            elif comp == "":
-                data = bytes(recs)
-            else:
-                raise _Damage(f"unknown chunk compression {comp!r}")
-            if len(data) != usize:
-                raise _Damage("the chunk decompresses to the wrong size")
+            if usize > self.max_chunk:
+                raise _Damage(
+                    f"the chunk declares {usize} uncompressed bytes, more than the "
+                    f"{self.max_chunk} allowed for a file of {self.size} bytes"
+                )
+            data = inflate(comp, recs, usize, self._zstd)
             if crc != 0 and zlib.crc32(data) != crc:
                 raise _Damage("the chunk failed its CRC check")
             self._scan_records(data)
@@ -721,9 +725,17 @@ class _NotMcap(Exception):
 
 
 def read_mcap_content(
-    path: Path, factories: list[DecoderFactory] | None = None, *, aux: bool = False
+    path: Path,
+    factories: list[DecoderFactory] | None = None,
+    *,
+    aux: bool = False,
+    chunk_limit: ChunkLimit = CHUNK_LIMIT,
 ) -> McapContent:
     """One pass over ``path``; raises InputError when nothing in it can be used.
+
+    A chunk declaring more uncompressed bytes than ``chunk_limit`` allows for the file's
+    size is damaged (skipped and reported, like a chunk failing its CRC); every chunk is
+    decompressed with its declared size as a hard cap.
 
     Decoders may feed auxiliary channels whose name starts with ``_`` (an IMU, say) that a
     reader merges into the data model's channels itself; they are returned only when
@@ -742,7 +754,9 @@ def read_mcap_content(
             # no readahead until it is known what will be read (a summary at the end of a
             # file of unneeded chunks would otherwise pull megabytes around it)
             _advise(mm, mmap.MADV_RANDOM)
-            scan = _Scan(mm, list(DECODER_FACTORIES if factories is None else factories))
+            scan = _Scan(
+                mm, list(DECODER_FACTORIES if factories is None else factories), chunk_limit
+            )
             summary = _read_summary(mm) if mm[:8] == MAGIC else None
             if summary is not None:
                 scan.plan(summary)
