@@ -269,9 +269,8 @@ class DriveLog:
             if len(table):
                 tables[name] = table
             else:
-                issues.append(
-                    QualityIssue(name, "empty", 0, f"channel {name!r} has no usable rows")
-                )
+                issues.append(_empty_issue(name))
+        tables = _drop_time_outliers(tables, issues)
         if "odometry" not in tables and "belief" not in tables:
             raise MissingChannelError(meta.log_id, "neither an odometry nor a belief channel")
         frames = {_frame_of(n, t) for n, t in tables.items() if CHANNELS[n].position}
@@ -310,6 +309,75 @@ class DriveLog:
         if self.meta.route is None or self.frame == "2d":
             return ()
         return self.meta.route.sorted_bars()
+
+
+#: Timestamps further than this from every other sample of the log split it into clusters
+#: (together with 1000 x its median sample step, whichever is larger).
+OUTLIER_GAP_NS: int = 3600 * 1_000_000_000
+#: A cluster holding less than this share of the log's samples is implausible (a clock
+#: glitch, a stamp at int64 max) unless it is the largest one.
+OUTLIER_SHARE: float = 0.01
+
+
+def _drop_time_outliers(tables: dict[str, Table], issues: list[QualityIssue]) -> dict[str, Table]:
+    """Drop samples whose timestamps lie far from the rest of the log, counted per channel.
+
+    All the log's timestamps, merged and sorted, are split where consecutive ones are more
+    than ``max(OUTLIER_GAP_NS, 1000 x the median step)`` apart. The largest cluster is the
+    log; a smaller one holding under ``OUTLIER_SHARE`` of the samples is implausible (it
+    would stretch the tick grid over the gap: one odometry stamp at int64 max asks for
+    10^11 ticks). Larger clusters are kept (the tick budget of the monitor decides).
+    """
+    if not tables:
+        return tables
+    t_all = np.sort(np.concatenate([t.t_ns for t in tables.values()]))
+    if len(t_all) < 2:
+        return tables
+    steps = np.diff(t_all.astype(np.float64))  # float: int64 differences can overflow
+    moving = steps[steps > 0]
+    limit = max(float(OUTLIER_GAP_NS), 1000.0 * float(np.median(moving)) if len(moving) else 0.0)
+    cuts = np.flatnonzero(steps > limit)
+    if not len(cuts):
+        return tables
+    starts = np.concatenate([[0], cuts + 1])
+    ends = np.concatenate([cuts, [len(t_all) - 1]])
+    sizes = ends - starts + 1
+    main = int(np.argmax(sizes))
+    small = (sizes < OUTLIER_SHARE * len(t_all)) & (np.arange(len(sizes)) != main)
+    if not small.any():
+        return tables
+    # keep what lies in a cluster that is not small: its [first, last] time ranges
+    lo = t_all[starts[~small]]
+    hi = t_all[ends[~small]]
+    out: dict[str, Table] = {}
+    for name, table in tables.items():
+        t = table.t_ns
+        i = np.searchsorted(lo, t, side="right") - 1
+        keep = (i >= 0) & (t <= hi[np.clip(i, 0, None)])
+        n_bad = int(len(t) - keep.sum())
+        if n_bad:
+            bad = t[~keep]
+            issues.append(
+                QualityIssue(
+                    name,
+                    "implausible_time",
+                    n_bad,
+                    f"{n_bad} sample(s) with implausible timestamps (t_ns {int(bad.min())} to "
+                    f"{int(bad.max())}, over {limit / 1e9:g} s away from the rest of the log) "
+                    "dropped",
+                    severity="major",
+                )
+            )
+            table = table.take(keep)
+        if len(table):
+            out[name] = table
+        else:
+            issues.append(_empty_issue(name))
+    return out
+
+
+def _empty_issue(name: str) -> QualityIssue:
+    return QualityIssue(name, "empty", 0, f"channel {name!r} has no usable rows")
 
 
 def _as_columns(raw: Table | Mapping[str, npt.ArrayLike] | pd.DataFrame) -> dict[str, np.ndarray]:

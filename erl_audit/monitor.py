@@ -64,7 +64,28 @@ def make_ticks(log: DriveLog, config: AuditConfig) -> I64:
         t0 = int(mt[i])
     dt_ns = round(config.dt_s * NS)
     n = (int(mt[-1]) - t0) // dt_ns + 1
+    check_tick_budget(log, n, len(mt), config)
     return t0 + np.arange(n, dtype=np.int64) * dt_ns
+
+
+#: The tick grid may hold at most max(MIN_TICK_BUDGET, TICKS_PER_SAMPLE x the odometry and
+#: belief samples) ticks: a grid far finer than the motion data holds no information, and
+#: its size must follow the log's content, not a stray timestamp (~400 bytes a tick).
+MIN_TICK_BUDGET = 200_000
+TICKS_PER_SAMPLE = 20
+
+
+def check_tick_budget(log: DriveLog, n_ticks: int, n_samples: int, config: AuditConfig) -> None:
+    """Refuse, in one sentence, a log whose tick grid would exceed its budget."""
+    budget = max(MIN_TICK_BUDGET, TICKS_PER_SAMPLE * n_samples)
+    if n_ticks > budget:
+        span_s = (n_ticks - 1) * config.dt_s
+        raise InputError(
+            f"Log {log.meta.log_id!r} spans {span_s:.6g} s of odometry/belief time with only "
+            f"{n_samples} sample(s): {n_ticks} ticks of {config.dt_s:g} s would exceed the "
+            f"limit of {budget} (max({MIN_TICK_BUDGET}, {TICKS_PER_SAMPLE} per sample)); "
+            "its timestamps are implausible, or dt_s is too small for it."
+        )
 
 
 def rel_s(t_ns: I64, t_ref: int) -> F64:
