@@ -107,10 +107,14 @@ class AuditConfig:
             text = Path(path).read_text(encoding="utf-8")
         except OSError as err:
             raise ConfigError(str(path), f"cannot be read ({err.strerror})") from None
+        except UnicodeDecodeError:
+            raise ConfigError(str(path), "is not UTF-8 text") from None
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as err:
             raise ConfigError(str(path), f"is not valid TOML ({err})") from None
+        except RecursionError:
+            raise ConfigError(str(path), "nests its arrays or tables too deep to read") from None
         return cls.from_mapping(data)
 
 

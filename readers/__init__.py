@@ -27,7 +27,7 @@ from typing import Any
 
 from erl_audit.errors import InputError
 from erl_audit.model import DriveLog
-from readers import foreign_csv, mapping, mcap_reader, native_csv, native_mcap, routes
+from readers import _native, foreign_csv, mapping, mcap_reader, native_csv, native_mcap, routes
 
 __all__ = [
     "READERS",
@@ -35,6 +35,8 @@ __all__ = [
     "Reader",
     "describe",
     "find_logs",
+    "folder_sha256",
+    "log_files",
     "native_mcap",
     "open_log",
     "register_reader",
@@ -173,6 +175,29 @@ def find_logs(folder: str | os.PathLike[str]) -> list[Path]:
         dirnames[:] = keep
         found.extend(here / f for f in filenames if _pick(here / f) is not None)
     return sorted(found)
+
+
+def log_files(path: str | os.PathLike[str]) -> list[Path]:
+    """The files a log consists of, the regular ones only: the file itself; for a native CSV
+    folder its metadata.json and <channel>.csv files; for a foreign CSV folder its
+    mapping.toml and the files it names inside the folder; for any other folder, the
+    regular files directly in it. Nothing else is opened (a FIFO never is)."""
+    p = Path(path)
+    if not p.is_dir():
+        return [p] if _native.is_regular(p) else []
+    key = reader_for(p)
+    if key == "foreign-csv":
+        return foreign_csv.own_files(p)
+    if key == "csv-dir":
+        return native_csv.own_files(p)
+    return sorted(f for f in p.iterdir() if _native.is_regular(f))
+
+
+def folder_sha256(path: str | os.PathLike[str]) -> str:
+    """The input hash of a folder log: sha256 over ``name\0size\0bytes`` of each of its
+    :func:`log_files`, in name order, streamed; the ``source_sha256`` its reader records."""
+    p = Path(path)
+    return _native.hash_files(log_files(p), p)
 
 
 from readers import describe as _describe  # noqa: E402 - before the function shadows it

@@ -8,7 +8,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import hashlib
+import os
+import stat
+from collections.abc import Iterable, Mapping
+from pathlib import Path
 from typing import Any, TypedDict
 
 import numpy as np
@@ -296,17 +300,76 @@ def strings_to_record(raw: Mapping[str, str], where: str) -> dict[str, Any]:
     return out
 
 
+#: The largest metadata file read (a log's metadata is a few kilobytes).
+MAX_METADATA_BYTES = 16 << 20
+#: How deep metadata may nest (objects in lists in objects ...); deeper is refused.
+MAX_METADATA_DEPTH = 32
+
+
+def _what(value: object) -> str:
+    """A value's JSON kind, for an error that must not echo the file's content."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, int | float):
+        return "a number"
+    if isinstance(value, str):
+        return "text"
+    return "an array" if isinstance(value, list | tuple) else "an object"
+
+
+def check_depth(value: object, where: str, limit: int = MAX_METADATA_DEPTH) -> None:
+    """Refuse (one sentence) metadata nested deeper than ``limit``; walked without
+    recursion, so no depth can overflow the stack here."""
+    stack: list[tuple[object, int]] = [(value, 0)]
+    while stack:
+        v, depth = stack.pop()
+        if isinstance(v, Mapping):
+            kids: Iterable[object] = v.values()
+        elif isinstance(v, list | tuple):
+            kids = v
+        else:
+            continue
+        if depth >= limit:
+            raise InputError(f"{where}: the metadata nests deeper than {limit} levels.")
+        stack.extend((k, depth + 1) for k in kids)
+
+
+def hash_files(files: Iterable[Path], root: Path) -> str:
+    """sha256 over ``relpath\0size\0bytes`` of each file, in relative-path order, read in
+    1 MiB blocks (a large file is never held whole): a folder log's input hash."""
+    digest = hashlib.sha256()
+    named = sorted({f.relative_to(root).as_posix(): f for f in files}.items())
+    for name, f in named:
+        with f.open("rb") as fh:
+            size = os.fstat(fh.fileno()).st_size
+            digest.update(f"{name}\0{size}\0".encode())
+            while block := fh.read(1 << 20):
+                digest.update(block)
+    return digest.hexdigest()
+
+
+def is_regular(path: Path) -> bool:
+    """A regular file (after symlinks): never a FIFO, socket or device, which could block
+    or never end when read."""
+    try:
+        return stat.S_ISREG(path.stat().st_mode)
+    except OSError:
+        return False
+
+
 def _opt_int(value: object, what: str, where: str) -> int | None:
     if value is None:
         return None
     if isinstance(value, bool) or not isinstance(value, int):
-        raise InputError(f"{where}: {what} must be an integer or null, not {value!r}.")
+        raise InputError(f"{where}: {what} must be an integer or null, not {_what(value)}.")
     return value
 
 
 def _num(value: object, what: str, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise InputError(f"{where}: {what} must be a number, not {value!r}.")
+        raise InputError(f"{where}: {what} must be a number, not {_what(value)}.")
     return float(value)
 
 
@@ -314,6 +377,7 @@ def meta_fields(rec: Mapping[str, Any], where: str) -> dict[str, Any]:
     """LogMeta keyword arguments from a metadata record (validated, one-sentence errors)."""
     if not isinstance(rec, Mapping):
         raise InputError(f"{where}: the metadata must be a JSON object.")
+    check_depth(rec, where)
     version = rec.get("format_version", FORMAT_VERSION)
     if isinstance(version, int) and version > FORMAT_VERSION:
         raise InputError(
@@ -324,7 +388,7 @@ def meta_fields(rec: Mapping[str, Any], where: str) -> dict[str, Any]:
     for key in ("log_id", "vehicle_id", "scenario", "variant"):
         if key in rec:
             if not isinstance(rec[key], str):
-                raise InputError(f"{where}: metadata {key!r} must be text, not {rec[key]!r}.")
+                raise InputError(f"{where}: metadata {key!r} must be text, not {_what(rec[key])}.")
             out[key] = rec[key]
     route = rec.get("route")
     if route is not None:

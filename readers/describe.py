@@ -19,7 +19,7 @@ import numpy as np
 
 from erl_audit.errors import InputError
 from erl_audit.model import CHANNELS
-from readers import _mcap_io
+from readers import _mcap_io, _native
 from readers import mapping as mp
 from readers.plugin import I64, ChannelDecoder, Columns, McapChannel
 
@@ -146,6 +146,24 @@ def _log_lines(path: Path, lmap: mp.LogMapping | None) -> list[str]:
     return out
 
 
+def _head_and_rows(path: Path) -> tuple[str, int]:
+    """A file's first line (at most 64 KiB of it, undecodable bytes replaced) and the number
+    of lines after it, counted in 1 MiB blocks (a large file is never held whole)."""
+    first: bytes | None = None
+    newlines = 0
+    last = b"\n"
+    with path.open("rb") as fh:
+        while block := fh.read(1 << 20):
+            if first is None:
+                first = block.split(b"\n", 1)[0]
+            newlines += block.count(b"\n")
+            last = block[-1:]
+    if first is None:
+        return "", 0
+    lines = newlines + (last != b"\n")
+    return first[: 64 << 10].decode("utf-8", errors="replace").strip(), lines - 1
+
+
 def describe(
     path: str | os.PathLike[str],
     *,
@@ -209,9 +227,10 @@ def describe(
         for f in paths:
             if f.suffix.lower() not in (".csv", ".jsonl", ".json", ".toml"):
                 continue
-            with f.open(encoding="utf-8", errors="replace") as fh:
-                head = fh.readline().strip()
-                n = sum(1 for _ in fh)
+            if not _native.is_regular(f):  # a FIFO would block: never opened
+                lines.append(f"  {f.name:<24} (not a regular file: not read)")
+                continue
+            head, n = _head_and_rows(f)
             lines.append(f"  {f.name:<24} {n:>8} rows  columns: {head[:120]}")
             if f.suffix.lower() == ".csv" and f.stem in CHANNELS:
                 inferred[f.stem] = f.name

@@ -17,7 +17,6 @@ mapping is given), or when a mapping that names files is given.
 
 from __future__ import annotations
 
-import hashlib
 import os
 import re
 from pathlib import Path
@@ -28,12 +27,19 @@ import numpy.typing as npt
 
 from erl_audit.errors import InputError
 from erl_audit.model import CHANNELS, DriveLog, LogMeta, QualityIssue, Route
+from readers import _native, ode_spat, routes
 from readers import mapping as mp
-from readers import ode_spat, routes
 from readers.frame import finish_channels
 from readers.plugin import Columns
 
-__all__ = ["MAPPING_FILE", "is_foreign_csv_log", "parse_times", "read_foreign_csv"]
+__all__ = [
+    "MAPPING_FILE",
+    "inside",
+    "is_foreign_csv_log",
+    "own_files",
+    "parse_times",
+    "read_foreign_csv",
+]
 
 MAPPING_FILE = "mapping.toml"
 _DECIMAL = re.compile(r"^[+-]?\d+(\.\d*)?$")
@@ -43,7 +49,47 @@ _TIME_NAMES = ("t_ns", "t_s", "time", "timestamp", "stamp", "t")
 
 def is_foreign_csv_log(path: Path) -> bool:
     """A folder with a ``mapping.toml`` next to its data files."""
-    return path.is_dir() and (path / MAPPING_FILE).is_file()
+    return path.is_dir() and _native.is_regular(path / MAPPING_FILE)
+
+
+def inside(folder: Path, name: str, channel: str, where: str) -> Path:
+    """``folder / name`` when it lies inside ``folder`` (after ``..`` and symlinks); a
+    mapping names files of its log's folder only, never ``../secret.csv`` or ``/etc/...``."""
+    target = folder / name
+    try:
+        ok = target.resolve().is_relative_to(folder.resolve())
+    except (OSError, RuntimeError, ValueError):
+        ok = False
+    if not ok or Path(name).is_absolute():
+        raise InputError(
+            f"{where}: the mapping names file {mp.shown(name)} for {channel}, which is not "
+            "inside the log's folder; a mapping may name files of that folder only."
+        )
+    return target
+
+
+def own_files(folder: Path, lmap: mp.LogMapping | None = None) -> list[Path]:
+    """The files of a foreign CSV folder log: its ``mapping.toml`` (when ``lmap`` is not
+    given, the mapping read from it) and the regular files that mapping names inside the
+    folder; nothing else in the folder is read or hashed."""
+    out: list[Path] = []
+    own = folder / MAPPING_FILE
+    if lmap is None:
+        if not _native.is_regular(own):
+            return out
+        out.append(own)
+        lmap = mp.load_mapping(own)
+    for name, cm in lmap.channels.items():
+        if cm.file is not None:
+            f = inside(folder, cm.file, name, f"CSV log {str(folder)!r}")
+            if _native.is_regular(f):
+                out.append(f)
+    return out
+
+
+def _head(path: Path, n: int) -> bytes:
+    with path.open("rb") as fh:
+        return fh.read(n)
 
 
 def _guess_format(text: npt.NDArray[np.str_]) -> str:
@@ -157,7 +203,7 @@ def _channel_from_table(frame: Any, name: str, cm: mp.ChannelMapping | None, whe
     if time_col is None or time_col not in header:
         raise InputError(
             f"{where} has no time column {time_col or ''!r}; name it with time_column in the "
-            f"mapping (columns: {', '.join(header[:12])})."
+            f"mapping (columns: {mp.field_names(header)})."
         )
     fmt = cm.time_format if cm is not None else None
     if fmt is None and time_col == "t_ns":
@@ -200,7 +246,8 @@ def read_foreign_csv(
     """Read a foreign CSV folder or file through its mapping (see the module docstring)."""
     root = Path(path)
     lmap = mp.checked_mapping(mapping)
-    if lmap is None and root.is_dir() and (root / MAPPING_FILE).is_file():
+    own_mapping = lmap is None and root.is_dir() and _native.is_regular(root / MAPPING_FILE)
+    if own_mapping:
         lmap = mp.load_mapping(root / MAPPING_FILE)
     if lmap is None:
         raise InputError(
@@ -215,7 +262,7 @@ def read_foreign_csv(
     files: dict[str, Path] = {}
     for name, cm in lmap.channels.items():
         if cm.file is not None:
-            f = folder / cm.file
+            f = inside(folder, cm.file, name, f"CSV log {str(root)!r}")
             if single is not None and cm.file != single.name and not f.is_file():
                 continue
             files[name] = f
@@ -234,10 +281,14 @@ def read_foreign_csv(
     used: list[Path] = []
     spat_file: Path | None = None
     for name, f in files.items():
-        if not f.is_file():
+        if not f.exists():
             raise InputError(f"{where_log}: the mapped file {f.name!r} ({name}) does not exist.")
-        if (name == "spat" and f.suffix.lower() in (".jsonl", ".json", ".ndjson")) or (
-            name == "spat" and f.read_bytes()[:5].upper() == b"SPAT,"
+        if not _native.is_regular(f):
+            raise InputError(
+                f"{where_log}: the mapped file {f.name!r} ({name}) is not a regular file."
+            )
+        if name == "spat" and (
+            f.suffix.lower() in (".jsonl", ".json", ".ndjson") or _head(f, 5).upper() == b"SPAT,"
         ):
             spat_file = f
             continue
@@ -260,16 +311,13 @@ def read_foreign_csv(
     extra.update(more)
     if lmap.source:
         extra["mapping"] = lmap.source
-    digest = hashlib.sha256()
-    for f in sorted(set(used), key=lambda p: p.name):
-        data = f.read_bytes()
-        digest.update(f"{f.name}\0{len(data)}\0".encode())
-        digest.update(data)
     meta = LogMeta(
         log_id=lmap.log_id or (root.name if root.is_dir() else root.stem),
         vehicle_id=lmap.vehicle_id,
         source_path=str(root),
-        source_sha256=digest.hexdigest(),
+        source_sha256=_native.hash_files(
+            [*used, root / MAPPING_FILE] if own_mapping else used, folder
+        ),
         route=rt,
         channel_map={k: files[k].name for k in cols if k in files},
         geo_origin=origin,

@@ -249,6 +249,19 @@ def parse_mapping(doc: Mapping[str, Any], where: str = "Mapping") -> LogMapping:
     )
 
 
+def shown(name: str, width: int = 60) -> str:
+    """A name from a log (a header field, a file name) as an error may show it: quoted,
+    control characters escaped, at most ``width`` characters."""
+    text = repr(name[: width + 1])
+    return text if len(name) <= width else text[:-1] + "…" + text[-1]
+
+
+def field_names(header: list[str], limit: int = 12) -> str:
+    """The first ``limit`` header field names of a file the log owns, each :func:`shown`."""
+    more = f", … ({len(header) - limit} more)" if len(header) > limit else ""
+    return ", ".join(shown(h, 40) for h in header[:limit]) + more
+
+
 def load_mapping(path: str | os.PathLike[str]) -> LogMapping:
     """Read a mapping TOML file (see the module docstring)."""
     p = Path(path)
@@ -263,6 +276,8 @@ def load_mapping(path: str | os.PathLike[str]) -> LogMapping:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise InputError(f"{where} is not valid TOML ({err}).") from None
+    except RecursionError:
+        raise InputError(f"{where} nests its arrays or tables too deep to read.") from None
     m = parse_mapping(doc, where)
     return LogMapping(**{**m.__dict__, "source": str(p)})
 

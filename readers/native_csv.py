@@ -16,7 +16,6 @@ of the files read, in name order.
 from __future__ import annotations
 
 import csv
-import hashlib
 import os
 import re
 from pathlib import Path
@@ -39,7 +38,7 @@ from erl_audit.model import (
 from readers import _native
 from readers._native import meta_fields, metadata_record
 
-__all__ = ["METADATA_FILE", "is_csv_log", "read_csv", "write_csv"]
+__all__ = ["METADATA_FILE", "is_csv_log", "own_files", "read_csv", "read_header", "write_csv"]
 
 METADATA_FILE = "metadata.json"
 TIME_COLUMNS = ("t_ns", "t_s", "time")
@@ -48,11 +47,15 @@ _DECIMAL = re.compile(r"^[+-]?\d+(\.\d*)?$")
 
 def is_csv_log(path: Path) -> bool:
     """A folder holding ``metadata.json`` or at least one ``<channel>.csv``."""
-    if not path.is_dir():
-        return False
-    if (path / METADATA_FILE).is_file():
-        return True
-    return any((path / f"{name}.csv").is_file() for name in CHANNELS)
+    return path.is_dir() and bool(own_files(path))
+
+
+def own_files(folder: Path) -> list[Path]:
+    """The files of a native CSV log: ``metadata.json`` and the ``<channel>.csv`` files, the
+    regular ones only (a FIFO or device of that name is never opened); nothing else in the
+    folder is read or hashed."""
+    names = (METADATA_FILE, *(f"{name}.csv" for name in CHANNELS))
+    return [folder / n for n in names if _native.is_regular(folder / n)]
 
 
 # ---------------------------------------------------------------------- writing
@@ -118,6 +121,51 @@ def _first_line(err: Exception) -> str:
     return text[0].rstrip(".") if text else type(err).__name__
 
 
+#: The longest header row read (bytes); a longer one is refused, not read whole.
+MAX_HEADER_BYTES = 1 << 20
+_ARROW_ECHO = (
+    (re.compile(r"(got \d+ ?\w*): .*$", re.S), r"\1"),  # "...got 4: <the row>"
+    (re.compile(r"invalid value '.*'", re.S), "invalid value"),
+)
+
+
+def read_header(path: Path, where: str) -> list[str]:
+    """The header row of a CSV file (field names, stripped), reading at most
+    MAX_HEADER_BYTES; InputError (one sentence, no file content) when it is not UTF-8 text,
+    too long, or missing."""
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(MAX_HEADER_BYTES + 1)
+    except OSError as err:
+        raise InputError(f"{where} cannot be read ({err.strerror}).") from None
+    end = head.find(b"\n")
+    if end < 0 and len(head) > MAX_HEADER_BYTES:
+        raise InputError(f"{where} has a header row longer than {MAX_HEADER_BYTES} bytes.")
+    line = head if end < 0 else head[:end]
+    try:
+        text = line.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise InputError(
+            f"{where} is not UTF-8 text (byte {line[err.start]:#04x} at position {err.start} "
+            "of its header row)."
+        ) from None
+    try:
+        row = next(csv.reader([text.removeprefix("\ufeff")]), None)
+    except csv.Error as err:  # e.g. "field larger than field limit (131072)"
+        raise InputError(f"{where} has a header row that is not valid CSV ({err}).") from None
+    if not row:
+        raise InputError(f"{where} is empty: it needs a header row and a time column.")
+    return [h.strip() for h in row]
+
+
+def _arrow_reason(err: Exception) -> str:
+    """An Arrow error's first line without the file content it quotes (a row, a value)."""
+    text = _first_line(err)
+    for pattern, repl in _ARROW_ECHO:
+        text = pattern.sub(repl, text)
+    return text
+
+
 def _seconds_to_ns(values: npt.NDArray[Any], where: str) -> npt.NDArray[np.int64]:
     """Decimal seconds (text) to int64 ns, exactly when every value is a plain decimal."""
     text = np.asarray(values, dtype=np.str_)
@@ -144,8 +192,8 @@ def _iso_to_ns(values: npt.NDArray[Any], where: str) -> npt.NDArray[np.int64]:
 
     try:
         stamps = pd.to_datetime(pd.Series(values, dtype="string"), format="ISO8601", utc=True)
-    except (ValueError, TypeError) as err:
-        raise InputError(f"{where}: column 'time' is not ISO 8601 ({_first_line(err)}).") from None
+    except (ValueError, TypeError, OverflowError):
+        raise InputError(f"{where}: column 'time' is not ISO 8601 text.") from None
     if stamps.isna().any():
         raise InputError(f"{where}: column 'time' has empty values.")
     return stamps.astype("datetime64[ns, UTC]").to_numpy(dtype="datetime64[ns]").view(np.int64)
@@ -159,11 +207,7 @@ def _read_channel(
     import pyarrow.csv as pacsv
 
     where = f"CSV file {str(path)!r}"
-    with path.open(encoding="utf-8", newline="") as fh:
-        header = next(csv.reader(fh), None)
-    if not header:
-        raise InputError(f"{where} is empty: it needs a header row and a time column.")
-    header = [h.strip() for h in header]
+    header = read_header(path, where)
     time_col = next((c for c in TIME_COLUMNS if c in header), None)
     if time_col is None:
         raise InputError(
@@ -195,7 +239,7 @@ def _read_channel(
             ),
         )
     except (pa.ArrowInvalid, pa.ArrowTypeError, OSError) as err:
-        raise InputError(f"{where} cannot be read ({_first_line(err)}).") from None
+        raise InputError(f"{where} cannot be read ({_arrow_reason(err)}).") from None
     keep = np.ones(table.num_rows, dtype=bool)
     t_arr = table.column(time_col)
     if t_arr.null_count:
@@ -250,11 +294,14 @@ def read_csv(
             f"Folder {str(root)!r} is not a CSV log: it holds no {METADATA_FILE} and no "
             "<channel>.csv file (odometry.csv, belief.csv, gnss.csv, ...)."
         )
-    files: list[Path] = []
+    files = own_files(root)
     fields: dict[str, Any] = {}
     meta_path = root / METADATA_FILE
-    if meta_path.is_file():
-        files.append(meta_path)
+    if meta_path in files:
+        if meta_path.stat().st_size > _native.MAX_METADATA_BYTES:
+            raise InputError(
+                f"{where}: {METADATA_FILE} is larger than {_native.MAX_METADATA_BYTES} bytes."
+            )
         try:
             rec = orjson.loads(meta_path.read_bytes())
         except orjson.JSONDecodeError as err:
@@ -268,19 +315,13 @@ def read_csv(
     ignored: dict[str, list[str]] = {}
     for name, spec in CHANNELS.items():
         path = root / f"{name}.csv"
-        if not path.is_file():
+        if path not in files:
             continue
-        files.append(path)
         cols, skipped = _read_channel(path, spec, issues)
         channels[name] = cols
         channel_map[name] = path.name
         if skipped:
             ignored[name] = skipped
-    digest = hashlib.sha256()
-    for path in sorted(files, key=lambda p: p.name):
-        data = path.read_bytes()
-        digest.update(f"{path.name}\0{len(data)}\0".encode())
-        digest.update(data)
     extra = dict(fields.pop("extra", {}))
     if route is not None:
         fields["route"] = _native.checked_route(route)
@@ -289,7 +330,7 @@ def read_csv(
     meta = LogMeta(
         log_id=fields.pop("log_id", "") or root.name,
         source_path=str(root),
-        source_sha256=digest.hexdigest(),
+        source_sha256=_native.hash_files(files, root),
         channel_map=channel_map,
         extra=extra,
         **fields,

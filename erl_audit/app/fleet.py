@@ -36,23 +36,20 @@ STAGING_DIR = ".staging"
 
 
 def input_sha256(path: Path | str) -> str:
-    """sha256 of a log's bytes: of the file, or for a folder (a CSV log) of every regular
-    file below it, as ``relpath\\0size\\0bytes`` in path order. For an MCAP file this is the
-    ``input.sha256`` the reader puts into the manifest."""
+    """sha256 of a log's bytes: of the file, or for a folder (a CSV log) of the log's own
+    regular files only (``readers.log_files``), as ``name\0size\0bytes`` in name order;
+    both read in blocks, never whole. This is the ``input.sha256`` the reader puts into the
+    manifest (for an MCAP file read whole, and for a CSV folder)."""
     p = Path(path)
+    if p.is_dir():
+        import readers
+
+        return readers.folder_sha256(p)
     digest = hashlib.sha256()
     if p.is_file():
         with p.open("rb") as fh:
             while block := fh.read(1 << 20):
                 digest.update(block)
-        return digest.hexdigest()
-    files = sorted(
-        (q for q in p.rglob("*") if q.is_file()), key=lambda q: q.relative_to(p).as_posix()
-    )
-    for q in files:
-        data = q.read_bytes()
-        digest.update(f"{q.relative_to(p).as_posix()}\0{len(data)}\0".encode())
-        digest.update(data)
     return digest.hexdigest()
 
 

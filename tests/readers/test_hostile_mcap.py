@@ -81,7 +81,8 @@ def test_bombs_stay_small_in_memory(bombs: dict[str, Path]) -> None:
     """
     files = [bombs["good"], *(p for k, p in bombs.items() if k != "good")]
     rss, _ = peak_rss_mb(code, *map(str, files))
-    assert rss < 400, f"peak RSS {rss:.0f} MB"
+    base, _ = peak_rss_mb(code)  # the interpreter and its imports alone
+    assert rss - base < 128, f"peak RSS {rss:.0f} MB, {base:.0f} MB without reading"
 
 
 def test_the_chunk_limit_is_relative_to_the_file_and_configurable(
