@@ -311,49 +311,50 @@ class DriveLog:
         return self.meta.route.sorted_bars()
 
 
+#: Timestamps beyond ±2^62 ns (about 146 years either side of 1970) are implausible in any
+#: log (and leave no headroom for t + duration in int64): dropped and counted.
+MAX_PLAUSIBLE_NS: int = 1 << 62
 #: Timestamps further than this from every other sample of the log split it into clusters
 #: (together with 1000 x its median sample step, whichever is larger).
 OUTLIER_GAP_NS: int = 3600 * 1_000_000_000
-#: A cluster holding less than this share of the log's samples is implausible (a clock
-#: glitch, a stamp at int64 max) unless it is the largest one.
-OUTLIER_SHARE: float = 0.01
+#: A cluster holding fewer samples than this share of the largest one is implausible (a
+#: clock glitch, a stamp far in the future) and dropped.
+OUTLIER_SHARE: float = 0.1
 
 
 def _drop_time_outliers(tables: dict[str, Table], issues: list[QualityIssue]) -> dict[str, Table]:
-    """Drop samples whose timestamps lie far from the rest of the log, counted per channel.
+    """Drop samples whose timestamps are implausible, counted per channel.
 
-    All the log's timestamps, merged and sorted, are split where consecutive ones are more
-    than ``max(OUTLIER_GAP_NS, 1000 x the median step)`` apart. The largest cluster is the
-    log; a smaller one holding under ``OUTLIER_SHARE`` of the samples is implausible (it
-    would stretch the tick grid over the gap: one odometry stamp at int64 max asks for
-    10^11 ticks). Larger clusters are kept (the tick budget of the monitor decides).
+    A timestamp beyond ±MAX_PLAUSIBLE_NS is. Then all the log's timestamps, merged and
+    sorted, are split where consecutive ones are more than ``max(OUTLIER_GAP_NS, 1000 x
+    the median step)`` apart: the largest cluster is the log, and a cluster holding fewer
+    than ``OUTLIER_SHARE`` times its samples is implausible (it would stretch the tick
+    grid over the gap: one odometry stamp at int64 max asks for 10^11 ticks). Larger
+    clusters are kept (the tick budget of the monitor decides).
     """
     if not tables:
         return tables
     t_all = np.sort(np.concatenate([t.t_ns for t in tables.values()]))
-    if len(t_all) < 2:
-        return tables
-    steps = np.diff(t_all.astype(np.float64))  # float: int64 differences can overflow
-    moving = steps[steps > 0]
-    limit = max(float(OUTLIER_GAP_NS), 1000.0 * float(np.median(moving)) if len(moving) else 0.0)
-    cuts = np.flatnonzero(steps > limit)
-    if not len(cuts):
-        return tables
-    starts = np.concatenate([[0], cuts + 1])
-    ends = np.concatenate([cuts, [len(t_all) - 1]])
-    sizes = ends - starts + 1
-    main = int(np.argmax(sizes))
-    small = (sizes < OUTLIER_SHARE * len(t_all)) & (np.arange(len(sizes)) != main)
-    if not small.any():
-        return tables
-    # keep what lies in a cluster that is not small: its [first, last] time ranges
-    lo = t_all[starts[~small]]
-    hi = t_all[ends[~small]]
+    t_all = t_all[(t_all >= -MAX_PLAUSIBLE_NS) & (t_all <= MAX_PLAUSIBLE_NS)]
+    lo = t_all[:1]
+    hi = t_all[-1:]
+    limit = float(OUTLIER_GAP_NS)
+    if len(t_all) >= 2:
+        steps = np.diff(t_all)  # within ±2^62: no overflow
+        moving = steps[steps > 0]
+        if len(moving):
+            limit = max(limit, 1000.0 * float(np.median(moving)))
+        cuts = np.flatnonzero(steps > limit)
+        starts = np.concatenate([[0], cuts + 1])
+        ends = np.concatenate([cuts, [len(t_all) - 1]])
+        sizes = ends - starts + 1
+        kept = sizes >= OUTLIER_SHARE * sizes.max()
+        lo, hi = t_all[starts[kept]], t_all[ends[kept]]
     out: dict[str, Table] = {}
     for name, table in tables.items():
         t = table.t_ns
         i = np.searchsorted(lo, t, side="right") - 1
-        keep = (i >= 0) & (t <= hi[np.clip(i, 0, None)])
+        keep = (i >= 0) & (t <= hi[np.clip(i, 0, None)]) if len(lo) else np.zeros(len(t), bool)
         n_bad = int(len(t) - keep.sum())
         if n_bad:
             bad = t[~keep]
@@ -363,8 +364,8 @@ def _drop_time_outliers(tables: dict[str, Table], issues: list[QualityIssue]) ->
                     "implausible_time",
                     n_bad,
                     f"{n_bad} sample(s) with implausible timestamps (t_ns {int(bad.min())} to "
-                    f"{int(bad.max())}, over {limit / 1e9:g} s away from the rest of the log) "
-                    "dropped",
+                    f"{int(bad.max())}: beyond ±2^62 ns, or over {limit / 1e9:g} s away from "
+                    "the rest of the log) dropped",
                     severity="major",
                 )
             )
@@ -419,6 +420,36 @@ def _coerce(spec: ChannelSpec, col: ColumnSpec, values: np.ndarray) -> np.ndarra
         ) from None
 
 
+#: No quantity of the data model (metres, m/s, m/s², degrees, metres of accuracy) is
+#: plausibly larger in magnitude: a value beyond it is garbage (1e300 m/s would overflow
+#: the stopping distance u²), treated as non-finite and counted.
+MAX_MAGNITUDE = 1e9
+
+
+def _implausible_magnitudes(
+    spec: ChannelSpec, out: dict[str, np.ndarray], issues: list[QualityIssue]
+) -> None:
+    """Set float values beyond ±MAX_MAGNITUDE to NaN (then repaired like any non-finite
+    value: a required one drops its row), counted per column."""
+    for c in spec.columns:
+        if c.kind == "float" and c.name in out:
+            v = out[c.name]
+            with np.errstate(invalid="ignore"):
+                huge = np.abs(v) > MAX_MAGNITUDE
+            if huge.any():
+                k = int(huge.sum())
+                issues.append(
+                    QualityIssue(
+                        spec.name,
+                        "implausible_value",
+                        k,
+                        f"{k} {c.name} value(s) beyond ±{MAX_MAGNITUDE:g} treated as non-finite",
+                        severity="major",
+                    )
+                )
+                out[c.name] = np.where(huge, np.nan, v)
+
+
 def _validate(spec: ChannelSpec, cols: dict[str, np.ndarray], issues: list[QualityIssue]) -> Table:
     name = spec.name
     if "t_ns" not in cols:
@@ -449,6 +480,7 @@ def _validate(spec: ChannelSpec, cols: dict[str, np.ndarray], issues: list[Quali
     for c in spec.columns:
         if c.name in cols:
             out[c.name] = _coerce(spec, c, cols[c.name])
+    _implausible_magnitudes(spec, out, issues)
     # drop rows whose required (or position) numbers are non-finite
     keep = ~bad_t
     pos_cols = ("s_m",) if "s_m" in out else ("x_m", "y_m") if spec.position else ()

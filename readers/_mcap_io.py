@@ -66,7 +66,7 @@ import numpy.typing as npt
 import zstandard
 
 from erl_audit.errors import InputError
-from erl_audit.model import CHANNELS, NO_TIME, QualityIssue
+from erl_audit.model import CHANNELS, MAX_PLAUSIBLE_NS, NO_TIME, QualityIssue
 from readers._mcap_format import (
     _CATCH,
     _CHUNK_HEAD,
@@ -356,7 +356,7 @@ class _Scan:
         for cid, n in (c.counts or {}).items():
             self.unread[cid] = self.unread.get(cid, 0) + n
         self.chunks_unread += 1
-        if c.t_start <= c.t_end <= _INT64_MAX:
+        if -MAX_PLAUSIBLE_NS <= c.t_start <= c.t_end <= MAX_PLAUSIBLE_NS:
             self._good_time(c.t_start, c.t_end)
 
     # ------------------------------------------------------------------ channels
@@ -482,7 +482,7 @@ class _Scan:
             raise _Framing(f"the chunk header is corrupt ({type(err).__name__})") from None
         if rec_len != p + 8 + rlen:
             raise _Framing("the chunk's length fields disagree")
-        plausible = start <= end <= _INT64_MAX
+        plausible = start <= end <= MAX_PLAUSIBLE_NS
         recs = body[p + 8 :]
         try:
             if usize > self.max_chunk:
@@ -689,7 +689,8 @@ class _Scan:
                 pending[1].append(lt)
             else:
                 self._other_message(cid, data, 22, len(data), lt)
-            self._good_time(min(lt, _INT64_MAX), min(lt, _INT64_MAX))
+            if lt <= MAX_PLAUSIBLE_NS:  # a stray stamp never bounds a loss
+                self._good_time(lt, lt)
         elif op == OP_SCHEMA:
             self._schema(body)
         elif op == OP_CHANNEL:

@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import stat
 from collections.abc import Iterable, Mapping
@@ -20,7 +21,17 @@ import numpy.typing as npt
 import orjson
 
 from erl_audit.errors import InputError
-from erl_audit.model import CHANNELS, NO_TIME, ChannelSpec, LogMeta, Plan, Route, StopBar
+from erl_audit.model import (
+    CHANNELS,
+    MAX_MAGNITUDE,
+    MAX_PLAUSIBLE_NS,
+    NO_TIME,
+    ChannelSpec,
+    LogMeta,
+    Plan,
+    Route,
+    StopBar,
+)
 
 FORMAT = "erl_audit.native"
 FORMAT_VERSION = 1
@@ -166,7 +177,15 @@ def column_to_list(kind: str, values: npt.NDArray[Any]) -> list[Any]:
 
 
 def list_to_column(kind: str, values: list[Any]) -> npt.NDArray[Any]:
-    """JSON values back into a typed column (None -> NaN / NO_TIME); raises on bad types."""
+    """JSON values back into a typed column (None -> NaN / NO_TIME); raises on bad types
+    (TypeError for a value that is an array or object: a column holds one value a row)."""
+    arr = _list_to_column(kind, values)
+    if arr.ndim != 1 or len(arr) != len(values):
+        raise TypeError("a column holds a value that is an array or an object")
+    return arr
+
+
+def _list_to_column(kind: str, values: list[Any]) -> npt.NDArray[Any]:
     if kind == "float":
         return np.array(values, dtype=np.float64)
     if kind == "time":
@@ -360,16 +379,22 @@ def is_regular(path: Path) -> bool:
 
 
 def _opt_int(value: object, what: str, where: str) -> int | None:
+    """An integer (an id, or a time in ns) within ±MAX_PLAUSIBLE_NS, or None."""
     if value is None:
         return None
     if isinstance(value, bool) or not isinstance(value, int):
         raise InputError(f"{where}: {what} must be an integer or null, not {_what(value)}.")
+    if abs(value) > MAX_PLAUSIBLE_NS:
+        raise InputError(f"{where}: {what} is out of range (beyond ±2^62).")
     return value
 
 
 def _num(value: object, what: str, where: str) -> float:
+    """A finite number within ±MAX_MAGNITUDE (metres, degrees)."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise InputError(f"{where}: {what} must be a number, not {_what(value)}.")
+    if not abs(value) <= MAX_MAGNITUDE:
+        raise InputError(f"{where}: {what} must be a finite number within ±{MAX_MAGNITUDE:g}.")
     return float(value)
 
 
@@ -395,7 +420,10 @@ def meta_fields(rec: Mapping[str, Any], where: str) -> dict[str, Any]:
         if not isinstance(route, Mapping):
             raise InputError(f"{where}: metadata 'route' must be an object.")
         bars = []
-        for i, bar in enumerate(route.get("stop_bars", [])):
+        raw_bars = route.get("stop_bars", [])
+        if not isinstance(raw_bars, list):
+            raise InputError(f"{where}: route stop_bars must be a list, not {_what(raw_bars)}.")
+        for i, bar in enumerate(raw_bars):
             if not isinstance(bar, Mapping):
                 raise InputError(f"{where}: route stop bar {i} must be an object.")
             name = bar.get("name", "")
@@ -414,10 +442,12 @@ def meta_fields(rec: Mapping[str, Any], where: str) -> dict[str, Any]:
         line = route.get("centerline_xy_m", [])
         try:
             centerline = tuple((float(p[0]), float(p[1])) for p in line)
-        except (TypeError, ValueError, IndexError, KeyError):
+        except (TypeError, ValueError, IndexError, KeyError, OverflowError):
+            centerline = ((math.nan, math.nan),)
+        if not all(abs(x) <= MAX_MAGNITUDE and abs(y) <= MAX_MAGNITUDE for x, y in centerline):
             raise InputError(
-                f"{where}: route centerline_xy_m must be a list of [x, y] pairs."
-            ) from None
+                f"{where}: route centerline_xy_m must be a list of [x, y] pairs of finite metres."
+            )
         out["route"] = Route(stop_bars=tuple(bars), centerline_xy_m=centerline)
     plan = rec.get("plan")
     if plan is not None:

@@ -14,7 +14,7 @@ import pytest
 from erl_audit.config import _RANGES, AuditConfig
 from erl_audit.engine import audit
 from erl_audit.errors import ConfigError, InputError
-from erl_audit.model import OUTLIER_GAP_NS, DriveLog, LogMeta
+from erl_audit.model import OUTLIER_GAP_NS, OUTLIER_SHARE, DriveLog, LogMeta
 from erl_audit.monitor import MIN_TICK_BUDGET, make_ticks
 
 NS = 1_000_000_000
@@ -62,18 +62,19 @@ def test_gaps_below_an_hour_and_large_clusters_are_kept() -> None:
     # a 50-minute pause is a pause, not a glitch: nothing dropped
     log = minute_log([T0 + 50 * 60 * NS])
     assert not [q for q in log.quality if q.kind == "implausible_time"]
-    assert OUTLIER_GAP_NS == 3600 * NS
-    # a glitch holding 10 % of the samples is not an outlier: the tick budget decides
-    glitch = [T0 + 30 * 86400 * NS + k * (NS // 10) for k in range(130)]
+    assert OUTLIER_GAP_NS == 3600 * NS and OUTLIER_SHARE == 0.1
+    # a glitch of 200 odometry samples (1/6 of the 1,200 in the minute, over OUTLIER_SHARE
+    # = 1/10) is not an outlier: the tick budget decides
+    glitch = [T0 + 30 * 86400 * NS + k * (NS // 10) for k in range(200)]
     log = minute_log(glitch)
     assert not [q for q in log.quality if q.kind == "implausible_time"]
     with pytest.raises(InputError) as err:
         make_ticks(log, AuditConfig())
     msg = str(err.value)
-    # (30 d + 129 x 0.1 s) / 0.1 s + 1 = 25,920,130 ticks over 730 samples; budget
-    # max(200000, 20 x 730)
-    assert "25920130 ticks" in msg and f"limit of {MIN_TICK_BUDGET}" in msg
-    assert "730 sample(s)" in msg and "\n" not in msg
+    # (30 d + 199 x 0.1 s) / 0.1 s + 1 = 25,920,200 ticks over 800 samples; budget
+    # max(200000, 20 x 800)
+    assert "25920200 ticks" in msg and f"limit of {MIN_TICK_BUDGET}" in msg
+    assert "800 sample(s)" in msg and "\n" not in msg
 
 
 def test_the_tick_budget_follows_the_content() -> None:

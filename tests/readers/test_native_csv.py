@@ -163,10 +163,18 @@ def test_floats_round_trip_exactly(tmp_path: Path) -> None:
         [
             rng.normal(0, 1e6, 500),
             rng.normal(0, 1e-9, 500),
-            [0.1, -0.0, 5e-324, 1.7976931348623157e308],
+            # the largest double the data model takes (|v| <= 1e9; 17 significant digits)
+            [0.1, -0.0, 5e-324, float(np.nextafter(1e9, 0.0)), -1e9],
         ]
     )
     t = np.arange(len(values), dtype=np.int64)
     log = DriveLog({"odometry": {"t_ns": t, "speed_mps": values}}, make_log().meta)
     back = read_csv(write_csv(log, tmp_path / "f"))
     assert back["odometry"]["speed_mps"].tobytes() == values.tobytes()
+    # beyond it a value is implausible: treated as non-finite (its row dropped), counted
+    big = DriveLog(
+        {"odometry": {"t_ns": t[:2], "speed_mps": [1.7976931348623157e308, 1.0]}},
+        make_log().meta,
+    )
+    assert len(big["odometry"]) == 1
+    assert ("implausible_value", 1) in [(q.kind, q.count) for q in big.quality]
