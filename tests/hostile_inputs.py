@@ -70,15 +70,28 @@ def splice_bomb(good: Path, out: Path, chunk: bytes) -> Path:
     return out
 
 
+#: The child's own peak RSS: VmHWM, the high-water mark of its address space, which
+#: starts afresh at exec. (``getrusage(RUSAGE_SELF).ru_maxrss`` does not: Linux carries
+#: the parent's peak across fork and exec into it, so a child of a 2 GB pytest reports
+#: 2 GB whatever it does.) ru_maxrss where /proc is missing.
 _REPORT = """
-import resource as _r
-print("PEAK_RSS_KB", _r.getrusage(_r.RUSAGE_SELF).ru_maxrss)
+def _peak_kb():
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1])
+    except OSError:
+        pass
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print("PEAK_RSS_KB", _peak_kb())
 """
 
 
 def peak_rss_mb(code: str, *args: str) -> tuple[float, str]:
     """Run ``code`` (Python, with ``sys.argv[1:] = args``) in a fresh interpreter; return
-    its own peak RSS in MB (``ru_maxrss``, measured at its end) and the rest of its stdout."""
+    its own peak RSS in MB (measured at its end, see _REPORT) and the rest of its stdout."""
     repo = Path(__file__).resolve().parents[1]
     proc = subprocess.run(
         [sys.executable, "-c", textwrap.dedent(code) + _REPORT, *args],
