@@ -429,13 +429,12 @@ MAX_MAGNITUDE = 1e9
 def _implausible_magnitudes(
     spec: ChannelSpec, out: dict[str, np.ndarray], issues: list[QualityIssue]
 ) -> None:
-    """Set float values beyond ±MAX_MAGNITUDE to NaN (then repaired like any non-finite
-    value: a required one drops its row), counted per column."""
+    """Set finite float values beyond ±MAX_MAGNITUDE to NaN (then repaired like any
+    non-finite value: a required one drops its row), counted per column."""
     for c in spec.columns:
         if c.kind == "float" and c.name in out:
             v = out[c.name]
-            with np.errstate(invalid="ignore"):
-                huge = np.abs(v) > MAX_MAGNITUDE
+            huge = np.isfinite(v) & (np.abs(v) > MAX_MAGNITUDE)  # inf: repaired below
             if huge.any():
                 k = int(huge.sum())
                 issues.append(
