@@ -17,6 +17,7 @@ from readers import _mcap_hash, _mcap_io, _native, routes
 
 __all__ = ["read_mcap_log"]
 
+from readers._mcap_format import ChunkLimit
 from readers.frame import finish_channels
 from readers.mapping import LogMapping, checked_mapping, mapping_factories
 
@@ -28,12 +29,15 @@ def read_mcap_log(
     *,
     route: Route | str | os.PathLike[str] | None = None,
     mapping: LogMapping | str | os.PathLike[str] | None = None,
+    chunk_limit: ChunkLimit = _mcap_io.CHUNK_LIMIT,
 ) -> DriveLog:
     """Read any MCAP log erl-audit decodes (native, ROS 2, foxglove, ODE SPaT), salvaging damage.
 
     ``route`` (a Route, or a route file) replaces a recorded route and, with a centerline,
     makes the log 1-D along it; ``mapping`` (a LogMapping or a TOML file) overrides how
-    topics become channels. Raises InputError (one sentence) when nothing usable is in it.
+    topics become channels; ``chunk_limit`` caps what a chunk may declare (relative to the
+    file's size; a chunk over it is damaged). Raises InputError (one sentence) when nothing
+    usable is in it.
     """
     import readers
 
@@ -43,7 +47,9 @@ def read_mcap_log(
     rt: Route | None = None
     if route is not None:
         rt = route if isinstance(route, Route) else routes.load_route(route)
-    content = _mcap_io.read_mcap_content(p, mapping_factories(lmap), aux=True)
+    content = _mcap_io.read_mcap_content(
+        p, mapping_factories(lmap), aux=True, chunk_limit=chunk_limit
+    )
     where = f"MCAP file {str(p)!r}"
     fields: dict[str, Any] = {}
     raw = content.metadata.get(_native.METADATA_NAME)

@@ -316,6 +316,17 @@ def read_csv(
     for name, spec in CHANNELS.items():
         path = root / f"{name}.csv"
         if path not in files:
+            if path.exists() or path.is_symlink():  # a FIFO, device or dangling link
+                issues.append(
+                    QualityIssue(
+                        name,
+                        "skipped",
+                        0,
+                        f"{path.name} is not a regular file (a FIFO, device or broken link) "
+                        "and was not read",
+                        severity="major",
+                    )
+                )
             continue
         cols, skipped = _read_channel(path, spec, issues)
         channels[name] = cols

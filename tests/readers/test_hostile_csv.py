@@ -19,6 +19,7 @@ import readers
 from erl_audit.app import cli, fleet
 from erl_audit.config import AuditConfig
 from erl_audit.errors import ConfigError, InputError
+from erl_audit.model import DriveLog
 from readers import mapping as mp
 from readers.native_csv import MAX_HEADER_BYTES, read_csv
 from tests.hostile_inputs import peak_rss_mb
@@ -194,7 +195,12 @@ def test_info_and_hashing_never_open_a_fifo(
     out, _ = capsys.readouterr()
     assert codes == [0] and "notes.csv" in out and "not a regular file" in out
     _finishes(lambda: fleet.input_sha256(log_dir))
-    _finishes(lambda: readers.open_log(log_dir))
+    logs: list[object] = []
+    _finishes(lambda: logs.append(readers.open_log(log_dir)))
+    (log,) = logs
+    assert isinstance(log, DriveLog)
+    (skip,) = [q for q in log.quality if q.channel == "lead" and q.kind == "skipped"]
+    assert "lead.csv is not a regular file" in skip.detail and skip.severity == "major"
 
 
 def _own_hash(folder: Path, names: list[str]) -> str:

@@ -98,6 +98,11 @@ def test_the_chunk_limit_is_relative_to_the_file_and_configurable(
     tight = ChunkLimit(floor_bytes=4096, ratio=0.0)
     with pytest.raises(Exception, match="damaged beyond use"):
         _mcap_io.read_mcap_content(bombs["good"], chunk_limit=tight)
+    # open_log passes the limit on to the MCAP reader
+    import readers
+
+    with pytest.raises(Exception, match="damaged beyond use"):
+        readers.open_log(bombs["good"], chunk_limit=tight)
     # a chunk of 512 MiB zeros within a generous limit: inflated, then refused at its
     # first record (opcode 0 has no place in a chunk) rather than walked 60 million times
     loose = ChunkLimit(floor_bytes=1 << 30, ratio=0.0)
