@@ -7,14 +7,17 @@ Files (built in a temporary folder, kilobytes to a few MB on disk; tests/hostile
 - ``lz4_1000``: the same with an lz4 chunk declaring 1,000 bytes that inflates to 1 GiB;
 - ``good``: the good file alone (the cost of the interpreter, imports and a real read);
 - ``drive_1h`` (``--drive``): the native 1-hour drive of benchmarks/generate.py (the cost of
-  the bounded decompression on an honest file).
+  the bounded decompression on an honest file);
+- ``blob_2g_mixed`` (``--blob``): generate.py's ``heavy_mixed.mcap``, the drive plus 2 GB of
+  1 MiB blobs sharing its chunks, so that every chunk is read and inflated.
 
 Each file is read by ``readers.open_log`` in a fresh interpreter per code version: the tree
 at ``--before`` (a git ref, extracted with ``git archive`` into a temporary folder) and this
 working tree. Reported: wall time of the read, peak RSS (``ru_maxrss``) and what the reader
 said. The section between the markers of RESULTS.md is replaced; the rest is kept.
 
-Usage: ``PYTHONPATH=. python benchmarks/bombs_bench.py [--before REF] [--drive] [--no-write]``
+Usage: ``PYTHONPATH=. python benchmarks/bombs_bench.py [--before REF] [--drive] [--blob]
+[--no-write]``
 """
 
 from __future__ import annotations
@@ -53,7 +56,7 @@ print(json.dumps({"s": dt, "said": said}))
 """
 
 
-def build(tmp: Path, drive: bool) -> dict[str, Path]:
+def build(tmp: Path, drive: bool, blob: bool = False) -> dict[str, Path]:
     from readers.native_mcap import write_mcap
     from tests.hostile_inputs import chunk_record, lz4_zeros, splice_bomb, zstd_zeros
     from tests.readers.conftest import make_log
@@ -64,7 +67,13 @@ def build(tmp: Path, drive: bool) -> dict[str, Path]:
     files["zstd_2g"] = splice_bomb(good, tmp / "zstd_2g.mcap", zstd)
     lz4 = chunk_record("lz4", lz4_zeros(1024 * MIB), 1000, T0, T0)
     files["lz4_1000"] = splice_bomb(good, tmp / "lz4_1000.mcap", lz4)
-    if drive:
+    if blob:  # cached in benchmarks/data by generate.py (about 4 GB the first time)
+        import generate
+
+        ds = generate.ensure()
+        files["drive_1h"] = ds.native
+        files["blob_2g_mixed"] = ds.heavy_mixed
+    elif drive:
         import generate
 
         files["drive_1h"] = generate.write_native(generate.drive_log(3600.0), tmp / "d.mcap")
@@ -106,8 +115,10 @@ def markdown(rows: list[tuple[str, int, str, dict[str, object]]], ref: str) -> s
         "## Hostile inputs: decompression bombs (benchmarks/bombs_bench.py)",
         "",
         f"`readers.open_log` in a fresh interpreter per file and code version (before: `{ref}`,"
-        " after: this tree); peak RSS is the child's `ru_maxrss` (imports included: the `good`"
-        " row is the floor). Machine: 2 cores, shared.",
+        " after: this tree); peak RSS is the child's VmHWM (imports included: the `good` row is"
+        " the floor; mapped file pages count, so a file read whole shows its size). Before, the"
+        " zstd bomb is inflated to 2 GiB and its zeros walked as records; the lz4 one inflated"
+        " whole, then size-checked. Machine: 2 cores, shared (times ±30 %).",
         "",
         "| file | on disk | code | read [s] | peak RSS [MB] | what the reader said |",
         "|---|---|---|---|---|---|",
@@ -137,12 +148,15 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
     ap.add_argument("--before", default="ec91c49", help="git ref of the code before")
     ap.add_argument("--drive", action="store_true", help="also the 1-hour native drive")
+    ap.add_argument(
+        "--blob", action="store_true", help="also heavy_mixed.mcap, the 2 GB blob log (cached)"
+    )
     ap.add_argument("--no-write", action="store_true", help="print only, keep RESULTS.md")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(HERE))
     with tempfile.TemporaryDirectory() as tmp_s:
         tmp = Path(tmp_s)
-        files = build(tmp, args.drive)
+        files = build(tmp, args.drive, args.blob)
         before = extract(args.before, tmp / "before")
         rows = []
         for name, path in files.items():
