@@ -1,4 +1,4 @@
-"""One frozen :class:`AuditConfig` with every default of monitor spec v1.
+"""One frozen :class:`AuditConfig` with every default of the monitor spec (v1.1).
 
 Defaults come from the paper where it gives them, else from the calibration on its
 Table I (``reference/table1.md``). A config loads from and prints to TOML (flat keys);
@@ -87,7 +87,7 @@ class AuditConfig:
         """The configuration as TOML, each key after a comment with its meaning, unit and
         allowed range (``erl-audit config``); it loads back as the same configuration."""
         lines = [
-            "# erl-audit configuration (monitor spec v1). Every key is optional: a key left",
+            f"# erl-audit configuration (monitor spec v{SPEC_VERSION}). Every key is optional: a key left",
             "# out keeps its default. Load with --config FILE; ranges: [ ] closed, ( ) open.",
             tomli_w.dumps({"spec_version": SPEC_VERSION}).rstrip("\n"),
             "",
@@ -119,10 +119,14 @@ class AuditConfig:
             text = Path(path).read_text(encoding="utf-8")
         except OSError as err:
             raise ConfigError(str(path), f"cannot be read ({err.strerror})") from None
+        except UnicodeDecodeError:
+            raise ConfigError(str(path), "is not UTF-8 text") from None
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as err:
             raise ConfigError(str(path), f"is not valid TOML ({err})") from None
+        except RecursionError:
+            raise ConfigError(str(path), "nests its arrays or tables too deep to read") from None
         return cls.from_mapping(data)
 
 
@@ -143,37 +147,41 @@ def _typed(key: str, value: Any) -> Any:
     raise ConfigError(key, f"must be a {want.__name__}, got {value!r}")
 
 
-# (key, low, high, low_open, high_open)
+# (key, low, high, low_open, high_open): every numeric key, finite at both ends, so that each
+# value in range keeps the monitor well-defined (no division by zero, no grid of 10^12 ticks,
+# no stopping distance of 10^300 m); a test walks every key at both ends of its range.
+_H = 3600.0  # an hour: the longest time window any key may set
 _RANGES: tuple[tuple[str, float, float, bool, bool], ...] = (
-    ("dt_s", 0.0, 10.0, True, False),
-    ("sigma_r_m", 0.0, math.inf, True, True),
-    ("kappa", 0.0, math.inf, False, True),
-    ("gamma", 0.0, math.inf, False, True),
-    ("w_env", 0.0, math.inf, False, True),
+    ("dt_s", 1e-3, 1.0, False, False),
+    ("sigma_r_m", 0.01, 1e4, False, False),
+    ("kappa", 0.0, 100.0, False, False),
+    ("gamma", 0.0, 100.0, False, False),
+    ("w_env", 0.0, 100.0, False, False),
     ("alpha", 0.0, 1.0, True, False),
-    ("max_age_gnss_s", 0.0, math.inf, False, True),
-    ("max_age_lidar_s", 0.0, math.inf, False, True),
-    ("max_age_lead_s", 0.0, math.inf, False, True),
-    ("t_s_s", 0.0, math.inf, True, True),
-    ("stale_after_s", 0.0, math.inf, False, True),
-    ("stale_span_s", 0.0, math.inf, True, True),
-    ("g_min_m", 0.0, math.inf, False, True),
-    ("lead_brake_mps2", -math.inf, 0.0, True, False),
+    ("max_age_gnss_s", 0.0, _H, False, False),
+    ("max_age_lidar_s", 0.0, _H, False, False),
+    ("max_age_lead_s", 0.0, _H, False, False),
+    ("t_s_s", 0.01, _H, False, False),
+    ("stale_after_s", 0.0, _H, False, False),
+    ("stale_span_s", 0.01, _H, False, False),
+    ("signal_group", -1, 255, False, False),  # J2735 SignalGroupID 0..255; -1 = infer
+    ("g_min_m", 0.0, 1000.0, False, False),
+    ("lead_brake_mps2", -20.0, 0.0, False, True),
     ("tau_safe", 0.0, 1.0, True, True),
     ("tau_restore", 0.0, 1.0, True, False),
-    ("t_restore_s", 0.0, math.inf, False, True),
-    ("approach_m", 0.0, math.inf, True, True),
-    ("a_fallback_mps2", -math.inf, 0.0, True, True),
-    ("t_r_s", 0.0, math.inf, False, True),
-    ("eta_min_speed_mps", 0.0, math.inf, True, True),
-    ("revocation_tolerance_s", 0.0, math.inf, False, True),
-    ("rest_speed_mps", 0.0, math.inf, True, True),
-    ("align_distance_m", 0.0, math.inf, True, True),
-    ("mass_kg", 0.0, math.inf, True, True),
+    ("t_restore_s", 0.0, _H, False, False),
+    ("approach_m", 1.0, 1e5, False, False),
+    ("a_fallback_mps2", -20.0, -0.1, False, False),
+    ("t_r_s", 0.0, 60.0, False, False),
+    ("eta_min_speed_mps", 0.01, 100.0, False, False),
+    ("revocation_tolerance_s", 0.0, _H, False, False),
+    ("rest_speed_mps", 0.001, 100.0, False, False),
+    ("align_distance_m", 0.1, 1e5, False, False),
+    ("mass_kg", 1.0, 1e6, False, False),
     ("c_r", 0.0, 1.0, False, False),
-    ("c_da_m2", 0.0, math.inf, False, True),
-    ("rho_air_kgpm3", 0.0, math.inf, False, True),
-    ("g_mps2", 0.0, math.inf, True, True),
+    ("c_da_m2", 0.0, 100.0, False, False),
+    ("rho_air_kgpm3", 0.0, 10.0, False, False),
+    ("g_mps2", 0.1, 100.0, False, False),
     ("eta_drive", 0.0, 1.0, True, False),
     ("eta_regen", 0.0, 1.0, False, False),
 )

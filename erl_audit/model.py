@@ -273,9 +273,8 @@ class DriveLog:
             if len(table):
                 tables[name] = table
             else:
-                issues.append(
-                    QualityIssue(name, "empty", 0, f"channel {name!r} has no usable rows")
-                )
+                issues.append(_empty_issue(name))
+        tables = _drop_time_outliers(tables, issues)
         if "odometry" not in tables and "belief" not in tables:
             raise MissingChannelError(meta.log_id, "neither an odometry nor a belief channel")
         frames = {_frame_of(n, t) for n, t in tables.items() if CHANNELS[n].position}
@@ -314,6 +313,76 @@ class DriveLog:
         if self.meta.route is None or self.frame == "2d":
             return ()
         return self.meta.route.sorted_bars()
+
+
+#: Timestamps beyond ±2^62 ns (about 146 years either side of 1970) are implausible in any
+#: log (and leave no headroom for t + duration in int64): dropped and counted.
+MAX_PLAUSIBLE_NS: int = 1 << 62
+#: Timestamps further than this from every other sample of the log split it into clusters
+#: (together with 1000 x its median sample step, whichever is larger).
+OUTLIER_GAP_NS: int = 3600 * 1_000_000_000
+#: A cluster holding fewer samples than this share of the largest one is implausible (a
+#: clock glitch, a stamp far in the future) and dropped.
+OUTLIER_SHARE: float = 0.1
+
+
+def _drop_time_outliers(tables: dict[str, Table], issues: list[QualityIssue]) -> dict[str, Table]:
+    """Drop samples whose timestamps are implausible, counted per channel.
+
+    A timestamp beyond ±MAX_PLAUSIBLE_NS is. Then all the log's timestamps, merged and
+    sorted, are split where consecutive ones are more than ``max(OUTLIER_GAP_NS, 1000 x
+    the median step)`` apart: the largest cluster is the log, and a cluster holding fewer
+    than ``OUTLIER_SHARE`` times its samples is implausible (it would stretch the tick
+    grid over the gap: one odometry stamp at int64 max asks for 10^11 ticks). Larger
+    clusters are kept (the tick budget of the monitor decides).
+    """
+    if not tables:
+        return tables
+    t_all = np.sort(np.concatenate([t.t_ns for t in tables.values()]))
+    t_all = t_all[(t_all >= -MAX_PLAUSIBLE_NS) & (t_all <= MAX_PLAUSIBLE_NS)]
+    lo = t_all[:1]
+    hi = t_all[-1:]
+    limit = float(OUTLIER_GAP_NS)
+    if len(t_all) >= 2:
+        steps = np.diff(t_all)  # within ±2^62: no overflow
+        moving = steps[steps > 0]
+        if len(moving):
+            limit = max(limit, 1000.0 * float(np.median(moving)))
+        cuts = np.flatnonzero(steps > limit)
+        starts = np.concatenate([[0], cuts + 1])
+        ends = np.concatenate([cuts, [len(t_all) - 1]])
+        sizes = ends - starts + 1
+        kept = sizes >= OUTLIER_SHARE * sizes.max()
+        lo, hi = t_all[starts[kept]], t_all[ends[kept]]
+    out: dict[str, Table] = {}
+    for name, table in tables.items():
+        t = table.t_ns
+        i = np.searchsorted(lo, t, side="right") - 1
+        keep = (i >= 0) & (t <= hi[np.clip(i, 0, None)]) if len(lo) else np.zeros(len(t), bool)
+        n_bad = int(len(t) - keep.sum())
+        if n_bad:
+            bad = t[~keep]
+            issues.append(
+                QualityIssue(
+                    name,
+                    "implausible_time",
+                    n_bad,
+                    f"{n_bad} sample(s) with implausible timestamps (t_ns {int(bad.min())} to "
+                    f"{int(bad.max())}: beyond ±2^62 ns, or over {limit / 1e9:g} s away from "
+                    "the rest of the log) dropped",
+                    severity="major",
+                )
+            )
+            table = table.take(keep)
+        if len(table):
+            out[name] = table
+        else:
+            issues.append(_empty_issue(name))
+    return out
+
+
+def _empty_issue(name: str) -> QualityIssue:
+    return QualityIssue(name, "empty", 0, f"channel {name!r} has no usable rows")
 
 
 def _as_columns(raw: Table | Mapping[str, npt.ArrayLike] | pd.DataFrame) -> dict[str, np.ndarray]:
@@ -356,6 +425,35 @@ def _coerce(spec: ChannelSpec, col: ColumnSpec, values: np.ndarray) -> np.ndarra
         ) from None
 
 
+#: No quantity of the data model (metres, m/s, m/s², degrees, metres of accuracy) is
+#: plausibly larger in magnitude: a value beyond it is garbage (1e300 m/s would overflow
+#: the stopping distance u²), treated as non-finite and counted.
+MAX_MAGNITUDE = 1e9
+
+
+def _implausible_magnitudes(
+    spec: ChannelSpec, out: dict[str, np.ndarray], issues: list[QualityIssue]
+) -> None:
+    """Set finite float values beyond ±MAX_MAGNITUDE to NaN (then repaired like any
+    non-finite value: a required one drops its row), counted per column."""
+    for c in spec.columns:
+        if c.kind == "float" and c.name in out:
+            v = out[c.name]
+            huge = np.isfinite(v) & (np.abs(v) > MAX_MAGNITUDE)  # inf: repaired below
+            if huge.any():
+                k = int(huge.sum())
+                issues.append(
+                    QualityIssue(
+                        spec.name,
+                        "implausible_value",
+                        k,
+                        f"{k} {c.name} value(s) beyond ±{MAX_MAGNITUDE:g} treated as non-finite",
+                        severity="major",
+                    )
+                )
+                out[c.name] = np.where(huge, np.nan, v)
+
+
 def _validate(spec: ChannelSpec, cols: dict[str, np.ndarray], issues: list[QualityIssue]) -> Table:
     name = spec.name
     if "t_ns" not in cols:
@@ -386,6 +484,7 @@ def _validate(spec: ChannelSpec, cols: dict[str, np.ndarray], issues: list[Quali
     for c in spec.columns:
         if c.name in cols:
             out[c.name] = _coerce(spec, c, cols[c.name])
+    _implausible_magnitudes(spec, out, issues)
     # drop rows whose required (or position) numbers are non-finite
     keep = ~bad_t
     pos_cols = ("s_m",) if "s_m" in out else ("x_m", "y_m") if spec.position else ()

@@ -9,9 +9,14 @@
 from __future__ import annotations
 
 import gc
-from collections.abc import Callable, Iterator, Mapping
+import hashlib
+import math
+import os
+import stat
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from contextlib import contextmanager
 from functools import wraps
+from pathlib import Path
 from typing import Any, ParamSpec, TypedDict, TypeVar
 
 import numpy as np
@@ -19,7 +24,17 @@ import numpy.typing as npt
 import orjson
 
 from erl_audit.errors import InputError
-from erl_audit.model import CHANNELS, NO_TIME, ChannelSpec, LogMeta, Plan, Route, StopBar
+from erl_audit.model import (
+    CHANNELS,
+    MAX_MAGNITUDE,
+    MAX_PLAUSIBLE_NS,
+    NO_TIME,
+    ChannelSpec,
+    LogMeta,
+    Plan,
+    Route,
+    StopBar,
+)
 
 FORMAT = "erl_audit.native"
 FORMAT_VERSION = 1
@@ -165,7 +180,15 @@ def column_to_list(kind: str, values: npt.NDArray[Any]) -> list[Any]:
 
 
 def list_to_column(kind: str, values: list[Any]) -> npt.NDArray[Any]:
-    """JSON values back into a typed column (None -> NaN / NO_TIME); raises on bad types."""
+    """JSON values back into a typed column (None -> NaN / NO_TIME); raises on bad types
+    (TypeError for a value that is an array or object: a column holds one value a row)."""
+    arr = _list_to_column(kind, values)
+    if arr.ndim != 1 or len(arr) != len(values):
+        raise TypeError("a column holds a value that is an array or an object")
+    return arr
+
+
+def _list_to_column(kind: str, values: list[Any]) -> npt.NDArray[Any]:
     if kind == "float":
         return np.array(values, dtype=np.float64)
     if kind == "time":
@@ -299,17 +322,82 @@ def strings_to_record(raw: Mapping[str, str], where: str) -> dict[str, Any]:
     return out
 
 
+#: The largest metadata file read (a log's metadata is a few kilobytes).
+MAX_METADATA_BYTES = 16 << 20
+#: How deep metadata may nest (objects in lists in objects ...); deeper is refused.
+MAX_METADATA_DEPTH = 32
+
+
+def _what(value: object) -> str:
+    """A value's JSON kind, for an error that must not echo the file's content."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, int | float):
+        return "a number"
+    if isinstance(value, str):
+        return "text"
+    return "an array" if isinstance(value, list | tuple) else "an object"
+
+
+def check_depth(value: object, where: str, limit: int = MAX_METADATA_DEPTH) -> None:
+    """Refuse (one sentence) metadata nested deeper than ``limit``; walked without
+    recursion, so no depth can overflow the stack here."""
+    stack: list[tuple[object, int]] = [(value, 0)]
+    while stack:
+        v, depth = stack.pop()
+        if isinstance(v, Mapping):
+            kids: Iterable[object] = v.values()
+        elif isinstance(v, list | tuple):
+            kids = v
+        else:
+            continue
+        if depth >= limit:
+            raise InputError(f"{where}: the metadata nests deeper than {limit} levels.")
+        stack.extend((k, depth + 1) for k in kids)
+
+
+def hash_files(files: Iterable[Path], root: Path) -> str:
+    """sha256 over ``relpath\0size\0bytes`` of each file, in relative-path order, read in
+    1 MiB blocks (a large file is never held whole): a folder log's input hash."""
+    digest = hashlib.sha256()
+    named = sorted({f.relative_to(root).as_posix(): f for f in files}.items())
+    for name, f in named:
+        with f.open("rb") as fh:
+            size = os.fstat(fh.fileno()).st_size
+            digest.update(f"{name}\0{size}\0".encode())
+            while block := fh.read(1 << 20):
+                digest.update(block)
+    return digest.hexdigest()
+
+
+def is_regular(path: Path) -> bool:
+    """A regular file (after symlinks): never a FIFO, socket or device, which could block
+    or never end when read."""
+    try:
+        return stat.S_ISREG(path.stat().st_mode)
+    except OSError:
+        return False
+
+
 def _opt_int(value: object, what: str, where: str) -> int | None:
+    """An integer (an id, or a time in ns) within ±MAX_PLAUSIBLE_NS, or None."""
     if value is None:
         return None
     if isinstance(value, bool) or not isinstance(value, int):
-        raise InputError(f"{where}: {what} must be an integer or null, not {value!r}.")
+        raise InputError(f"{where}: {what} must be an integer or null, not {_what(value)}.")
+    if abs(value) > MAX_PLAUSIBLE_NS:
+        raise InputError(f"{where}: {what} is out of range (beyond ±2^62).")
     return value
 
 
 def _num(value: object, what: str, where: str) -> float:
+    """A finite number within ±MAX_MAGNITUDE (metres, degrees)."""
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise InputError(f"{where}: {what} must be a number, not {value!r}.")
+        raise InputError(f"{where}: {what} must be a number, not {_what(value)}.")
+    if not abs(value) <= MAX_MAGNITUDE:
+        raise InputError(f"{where}: {what} must be a finite number within ±{MAX_MAGNITUDE:g}.")
     return float(value)
 
 
@@ -317,6 +405,7 @@ def meta_fields(rec: Mapping[str, Any], where: str) -> dict[str, Any]:
     """LogMeta keyword arguments from a metadata record (validated, one-sentence errors)."""
     if not isinstance(rec, Mapping):
         raise InputError(f"{where}: the metadata must be a JSON object.")
+    check_depth(rec, where)
     version = rec.get("format_version", FORMAT_VERSION)
     if isinstance(version, int) and version > FORMAT_VERSION:
         raise InputError(
@@ -327,14 +416,17 @@ def meta_fields(rec: Mapping[str, Any], where: str) -> dict[str, Any]:
     for key in ("log_id", "vehicle_id", "scenario", "variant"):
         if key in rec:
             if not isinstance(rec[key], str):
-                raise InputError(f"{where}: metadata {key!r} must be text, not {rec[key]!r}.")
+                raise InputError(f"{where}: metadata {key!r} must be text, not {_what(rec[key])}.")
             out[key] = rec[key]
     route = rec.get("route")
     if route is not None:
         if not isinstance(route, Mapping):
             raise InputError(f"{where}: metadata 'route' must be an object.")
         bars = []
-        for i, bar in enumerate(route.get("stop_bars", [])):
+        raw_bars = route.get("stop_bars", [])
+        if not isinstance(raw_bars, list):
+            raise InputError(f"{where}: route stop_bars must be a list, not {_what(raw_bars)}.")
+        for i, bar in enumerate(raw_bars):
             if not isinstance(bar, Mapping):
                 raise InputError(f"{where}: route stop bar {i} must be an object.")
             name = bar.get("name", "")
@@ -353,10 +445,12 @@ def meta_fields(rec: Mapping[str, Any], where: str) -> dict[str, Any]:
         line = route.get("centerline_xy_m", [])
         try:
             centerline = tuple((float(p[0]), float(p[1])) for p in line)
-        except (TypeError, ValueError, IndexError, KeyError):
+        except (TypeError, ValueError, IndexError, KeyError, OverflowError):
+            centerline = ((math.nan, math.nan),)
+        if not all(abs(x) <= MAX_MAGNITUDE and abs(y) <= MAX_MAGNITUDE for x, y in centerline):
             raise InputError(
-                f"{where}: route centerline_xy_m must be a list of [x, y] pairs."
-            ) from None
+                f"{where}: route centerline_xy_m must be a list of [x, y] pairs of finite metres."
+            )
         out["route"] = Route(stop_bars=tuple(bars), centerline_xy_m=centerline)
     plan = rec.get("plan")
     if plan is not None:

@@ -112,15 +112,17 @@ def test_a_log_id_naming_a_fleet_file_gets_another_folder(hostile_fleet: tuple[P
 def test_an_out_of_range_value_fails_its_log_alone(hostile_fleet: tuple[Path, int]) -> None:
     out, _ = hostile_fleet
     df = pd.read_parquet(out / "logs.parquet").set_index("log_id")
-    assert sorted(df.index) == ["S0_erl_gated", "big_group", "logs.parquet"]
-    bad = df.loc["big_group"]
+    # the reader refuses the signal group 2^64 - 1 at its boundary: the log fails alone, by
+    # its file name (its log id was never read), with the sentence naming the value's field
+    assert sorted(df.index) == ["S0_erl_gated", "group.mcap", "logs.parquet"]
+    bad = df.loc["group.mcap"]
     assert bad.status == "failed" and bad.verdict == "ERROR"
-    assert "signal_group = 18446744073709551615" in bad.error
-    assert "big_group/" in bad.error and (out / "big_group" / "audit.json").is_file()
+    assert "signal_group is out of range" in bad.error
+    assert not (out / "big_group").exists()
     # the good log's verdict is the one it has alone: the bad log did not touch it
     assert df.loc["S0_erl_gated", "verdict"] == audit(simulate("S0", "erl_gated")).verdict
     page = (out / "index.html").read_text(encoding="utf-8")
-    assert "18446744073709551615" in page and 'href="S0_erl_gated/report.html"' in page
+    assert "signal_group is out of range" in page and 'href="S0_erl_gated/report.html"' in page
 
 
 def test_fleet_files_survive_any_single_logs_values(hostile_fleet: tuple[Path, int]) -> None:
@@ -271,12 +273,13 @@ def test_config_output_is_commented_and_loads_back(
         comment = lines[i - 1]
         assert comment.startswith("# ") and "; unit: " in comment and "; range: " in comment
         assert not comment.startswith(f"# {key};")  # a meaning, not just the name
-    assert "# tick period of the monitor grid; unit: s; range: (0, 10]" in lines
+    # the ranges printed are the validation's: dt_s in [1e-3, 1] s, mass in [1, 1e6] kg
+    assert "# tick period of the monitor grid; unit: s; range: [0.001, 1]" in lines
     assert (
         "# gate threshold τ_safe: authority is revoked at τ < τ_safe; unit: none; range: (0, 1)"
         in lines
     )
-    assert "# vehicle mass (energy model); unit: kg; range: (0, ∞)" in lines
+    assert "# vehicle mass (energy model); unit: kg; range: [1, 1e+06]" in lines
     (tmp_path / "c.toml").write_text(text, encoding="utf-8")
     assert AuditConfig.from_toml(tmp_path / "c.toml") == AuditConfig()
     assert tomllib.loads(text)["audit"]["tau_safe"] == 0.45
