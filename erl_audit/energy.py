@@ -2,6 +2,12 @@
 
 P = (m·a + m·g·C_r + ½·ρ_air·C_dA·u²)·u; traction energy is ∫max(P, 0) dt; the battery
 variant draws P/η_drive while driving and recovers P·η_regen while braking.
+
+The acceleration is the log's odometry ``accel_mps2`` when it has one (a reader puts an
+IMU's there only when its mounting is verified), else the smoothed derivative of the
+logged speed: the slope of a least-squares line through the samples within
+:data:`SMOOTH_WINDOW_S` around each one (:func:`local_linear_fit`), so sensor noise is not
+differentiated and clipped into energy.
 """
 
 from __future__ import annotations
@@ -12,8 +18,63 @@ import numpy as np
 import numpy.typing as npt
 
 from erl_audit.config import AuditConfig
+from erl_audit.model import DriveLog
 
 F64 = npt.NDArray[np.float64]
+I64 = npt.NDArray[np.int64]
+
+#: Width of the window (s) of the least-squares line that smooths the speed derivative.
+SMOOTH_WINDOW_S = 1.0
+SPEED_DERIVATIVE = (
+    f"the smoothed derivative of the odometry speed (least-squares line over {SMOOTH_WINDOW_S:g} s)"
+)
+
+
+def local_linear_fit(t_s: F64, y: F64, window_s: float = SMOOTH_WINDOW_S) -> tuple[F64, F64]:
+    """Value and slope at each sample of the least-squares line through the samples within
+    ±window_s/2 of it (sorted, possibly irregular times; vectorized with cumulative sums).
+    A window holding one sample has slope 0."""
+    t = np.asarray(t_s, dtype=np.float64)
+    v = np.asarray(y, dtype=np.float64)
+    n = len(t)
+    if n < 2:
+        return v.copy(), np.zeros(n)
+    tc = t - float(np.mean(t))
+    vc = v - float(np.mean(v))
+
+    def csum(x: F64) -> F64:
+        return np.concatenate([[0.0], np.cumsum(x)])
+
+    c1, c2, cy, cty = csum(tc), csum(tc * tc), csum(vc), csum(tc * vc)
+    lo = np.searchsorted(t, t - window_s / 2, side="left")
+    hi = np.searchsorted(t, t + window_s / 2, side="right")
+    k = (hi - lo).astype(np.float64)
+    s1, s2, sy, sty = c1[hi] - c1[lo], c2[hi] - c2[lo], cy[hi] - cy[lo], cty[hi] - cty[lo]
+    den = k * s2 - s1 * s1
+    ok = den > 1e-12 * np.maximum(k * s2, 1e-300)
+    slope = np.where(ok, (k * sty - s1 * sy) / np.where(ok, den, 1.0), 0.0)
+    level = sy / k + slope * (tc - s1 / k) + float(np.mean(v))
+    return level, slope
+
+
+def acceleration(t_ns: I64, u: F64, given: F64 | None) -> tuple[F64, str]:
+    """The acceleration for energy and where it came from (see the module docstring); a
+    given column's missing values are filled from the smoothed speed derivative."""
+    ts = (
+        (np.asarray(t_ns, dtype=np.int64) - int(t_ns[0])).astype(np.float64) / 1e9
+        if len(t_ns)
+        else np.zeros(0)
+    )
+    slope = local_linear_fit(ts, u)[1]
+    if given is None:
+        return slope, SPEED_DERIVATIVE
+    fin = np.isfinite(given)
+    if fin.all():
+        return np.asarray(given, dtype=np.float64), "the log's odometry accel_mps2"
+    k = int((~fin).sum())
+    return np.where(fin, given, slope), (
+        f"the log's odometry accel_mps2; {k} missing value(s) from {SPEED_DERIVATIVE}"
+    )
 
 
 def power_w(u: F64, a: F64, config: AuditConfig) -> F64:
@@ -39,6 +100,16 @@ def battery_energy_j(t_s: F64, u: F64, a: F64, config: AuditConfig) -> float:
     """∫(P/η_drive if P > 0 else P·η_regen) dt."""
     p = power_w(u, a, config)
     return _integrate(np.where(p > 0, p / config.eta_drive, p * config.eta_regen), t_s)
+
+
+def acceleration_source(log: DriveLog) -> str:
+    """Where the energy's acceleration comes from in this log (for the manifest)."""
+    odo = log.get("odometry")
+    if odo is None:
+        return SPEED_DERIVATIVE.replace("odometry speed", "belief's speed")
+    acc = odo.get("accel_mps2")
+    given = None if acc is None else np.asarray(acc, dtype=np.float64)
+    return acceleration(odo.t_ns, odo.f("speed_mps"), given)[1]
 
 
 @dataclass(frozen=True)

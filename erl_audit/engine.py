@@ -13,6 +13,7 @@ import numpy as np
 
 from erl_audit import __version__
 from erl_audit.config import SPEC_VERSION, AuditConfig
+from erl_audit.energy import acceleration_source
 from erl_audit.findings import build_findings, verdict_of
 from erl_audit.metrics import approach_results
 from erl_audit.model import DriveLog
@@ -62,6 +63,7 @@ def audit(log: DriveLog, config: AuditConfig | None = None) -> AuditResult:
         "frame": log.frame,
         "belief_source": c.belief.source,
         "alignment": c.alignment,
+        "energy_acceleration": acceleration_source(log),
         "channel_map": dict(log.meta.channel_map),
         "config": cfg.to_dict(),
         "extra": {k: v for k, v in log.meta.extra.items()},

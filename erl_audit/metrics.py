@@ -11,7 +11,7 @@ import numpy.typing as npt
 
 from erl_audit import monitor as m
 from erl_audit.config import AuditConfig
-from erl_audit.energy import battery_energy_j, fallback_stop, traction_energy_j
+from erl_audit.energy import acceleration, battery_energy_j, fallback_stop, traction_energy_j
 from erl_audit.model import DriveLog, StopBar
 from erl_audit.result import AUTH_FALLBACK, AUTH_MANUAL, AUTH_UNKNOWN, ApproachResult, DriveMetrics
 from erl_audit.timeline import Computed
@@ -38,16 +38,30 @@ def _covers(t: I64, t0: int, t1: int) -> bool:
     return len(t) >= 2 and int(t[0]) <= t0 + NS and int(t[-1]) >= t1 - NS
 
 
+def own_interval(log: DriveLog, c: Computed, t0: int, t1: int) -> tuple[int, int]:
+    """The approach's own interval (DESIGN §6): [t0, t1] clipped to the vehicle's own motion
+    record (odometry, else the belief), so that a SPaT or lead stream starting before the
+    drive or outlasting it does not widen the span a position source must cover."""
+    odo = log.get("odometry")
+    t = odo.t_ns if odo is not None else c.belief.t_ns
+    if not len(t):
+        return t0, t1
+    a, b = max(t0, int(t[0])), min(t1, int(t[-1]))
+    return (a, b) if a <= b else (t0, t1)
+
+
 def motion(log: DriveLog, c: Computed, t0: int, t1: int) -> Motion:
-    """Positions from the first source that covers [t0, t1]: truth, then the best external
-    sensor (LiDAR, GNSS), else the belief — never a stream held past its end."""
+    """Positions from the first source that covers the approach's own interval: truth, then
+    the best external sensor (LiDAR, GNSS), else the belief — never a stream held past its
+    end."""
     t_pos: I64
+    own = own_interval(log, c, t0, t1)
     for name in ("truth", "lidar", "gnss"):
         tab = log.get(name)
         if tab is None or "s_m" not in tab:
             continue
         ok = m.valid_mask(tab)
-        if _covers(tab.t_ns[ok], t0, t1):
+        if _covers(tab.t_ns[ok], *own):
             t_pos, s, src = tab.t_ns[ok], tab.f("s_m")[ok], name
             break
     else:
@@ -64,11 +78,7 @@ def motion(log: DriveLog, c: Computed, t0: int, t1: int) -> Motion:
         t = c.belief.t_ns
         u = m.speed_at(log, c.belief, t)
         a_given = None
-    ts = m.rel_s(t, int(t[0]))
-    if a_given is not None and np.isfinite(a_given).all():
-        a = a_given
-    else:
-        a = np.gradient(u, ts) if len(t) > 1 else np.zeros(len(t))
+    a, _ = acceleration(t, u, a_given)
     return Motion(t_pos, s, src, t, u, a)
 
 

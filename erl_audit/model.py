@@ -18,6 +18,7 @@ import numpy as np
 import numpy.typing as npt
 import pandas as pd
 
+from erl_audit import plausibility
 from erl_audit.errors import ChannelSchemaError, InputError, MissingChannelError
 
 F64 = npt.NDArray[np.float64]
@@ -217,6 +218,7 @@ class QualityIssue:
 
     channel: str
     kind: str  # unsorted | duplicate | non_finite | unknown_value | gap | corruption | skipped
+    # | implausible | constant_time | boot_clock | redefined | route_missing | off_route
     count: int
     detail: str
     t_start_ns: int | None = None
@@ -281,6 +283,18 @@ class DriveLog:
                 "give every position channel in one frame (a route projects 2-D onto 1-D)."
             )
         self.frame: Frame = frames.pop() if frames else "1d"
+        start = min(int(t.t_ns[0]) for t in tables.values())
+        if plausibility.boot_clock(start):
+            issues.append(
+                QualityIssue(
+                    "*",
+                    "boot_clock",
+                    1,
+                    f"the timestamps start at t_ns {start}, before the year 2000: a boot clock, "
+                    "not wall time (times are shown as seconds from the log start)",
+                    severity="info",
+                )
+            )
         self.channels: dict[str, Table] = tables
         self.quality: tuple[QualityIssue, ...] = tuple(issues)
 
@@ -349,6 +363,13 @@ def _coerce(spec: ChannelSpec, col: ColumnSpec, values: np.ndarray) -> np.ndarra
         raise ChannelSchemaError(
             spec.name, f"column {col.name!r} cannot be read as {col.kind} ({err})"
         ) from None
+
+
+def _issue_adder(channel: str, issues: list[QualityIssue]) -> plausibility.AddIssue:
+    def add(kind: str, count: int, detail: str, a: int | None, b: int | None, sev: str) -> None:
+        issues.append(QualityIssue(channel, kind, count, detail, a, b, sev))
+
+    return add
 
 
 def _validate(spec: ChannelSpec, cols: dict[str, np.ndarray], issues: list[QualityIssue]) -> Table:
@@ -426,6 +447,7 @@ def _validate(spec: ChannelSpec, cols: dict[str, np.ndarray], issues: list[Quali
                     )
                 )
                 out[col] = np.where(unknown, fallback, out[col])
+    out = plausibility.check_channel(name, out, _issue_adder(name, issues), position=spec.position)
     t = out["t_ns"]
     backwards = int(np.count_nonzero(np.diff(t) < 0))
     if backwards:
@@ -437,6 +459,12 @@ def _validate(spec: ChannelSpec, cols: dict[str, np.ndarray], issues: list[Quali
             )
         )
     t = out["t_ns"]
+    plausibility.check_times(
+        name,
+        t,
+        _issue_adder(name, issues),
+        spat_unique_groups=len(np.unique(out["signal_group"])) if name == "spat" else 1,
+    )
     # SPaT carries one row per signal group per message: duplicates are per (t, group)
     if name == "spat":
         key = np.stack([t, out["signal_group"]], axis=1)

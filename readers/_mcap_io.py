@@ -78,6 +78,7 @@ from readers._mcap_format import (
     _U32,
     _U64,
     MAGIC,
+    OP_ATTACHMENT,
     OP_CHANNEL,
     OP_CHUNK,
     OP_DATA_END,
@@ -122,6 +123,8 @@ _INT64_MAX = int(np.iinfo(np.int64).max)
 
 #: How far ahead of the scan the kernel is asked to read when chunks are skipped.
 _PREFETCH = 16 << 20
+#: A JSON attachment larger than this is not a route and is not read.
+_ATTACHMENT_MAX = 16 << 20
 
 
 @dataclass
@@ -151,6 +154,8 @@ class McapContent:
     library: str = ""
     decoders: dict[str, str] = field(default_factory=dict)
     fingerprint: str = ""  # "sha256:<hex>" when chunks were not read (module docstring)
+    #: Small JSON attachments (name -> bytes), e.g. a GeoJSON route.
+    attachments: dict[str, bytes] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -270,8 +275,11 @@ class _Scan:
         self.skipped: dict[int, int] = {}  # channel id -> messages counted, not decoded
         self.orphans: dict[int, tuple[list[bytes], list[int]]] = {}
         self.undecodable: dict[int, int] = {}  # messages a decoder rejected
+        # channel id -> (what was redefined, messages after it, not decoded)
+        self.redefined: dict[int, tuple[str, int]] = {}
         self.msg_count: dict[int, int] = {}  # messages handed to a decoder, per channel id
         self.metadata: dict[str, dict[str, str]] = {}
+        self.attachments: dict[str, bytes] = {}  # small JSON attachments, by name
         self.losses: list[_Loss] = []
         self.stats_count: int | None = None
         self.profile = ""
@@ -359,11 +367,32 @@ class _Scan:
 
     def _channel(self, body: bytes | memoryview) -> None:
         cid, sid, topic, enc, meta = _parse_channel(body)
-        if cid in self.channels:
+        known = self.channels.get(cid)
+        if known is not None:
+            old_sid = known.schema.id if known.schema is not None else 0
+            if (old_sid, known.topic) != (sid, topic) and cid not in self.redefined:
+                self._redefine(known, sid, topic)
             return
         if sid != 0 and sid not in self.schemas:
             return  # its schema is not known (yet): a later copy (summary) may resolve it
         self._register(McapChannel(cid, topic, enc, meta, self.schemas.get(sid)))
+
+    def _redefine(self, known: McapChannel, sid: int, topic: str) -> None:
+        """Channel id ``known.id`` defined again with another schema or topic: the messages
+        already read keep the first definition; later ones cannot be told apart, so they are
+        counted (``redefined``) and not decoded."""
+        cid = known.id
+        if cid in self.pend:
+            self._flush(cid)
+            self.pend.pop(cid)
+        new = self.schemas.get(sid)
+        self.redefined[cid] = (
+            f"channel id {cid} ({known.topic!r}, schema "
+            f"{known.schema.name if known.schema else 'none'!r}) is defined again as {topic!r} "
+            f"with schema {new.name if new else sid!r}",
+            0,
+        )
+        self.skipped.pop(cid, None)
 
     def _register(self, ch: McapChannel) -> None:
         cid = ch.id
@@ -378,6 +407,10 @@ class _Scan:
         self.parts[cid] = []
 
     def _other_message(self, cid: int, data: bytes | memoryview, a: int, b: int, t: int) -> None:
+        if cid in self.redefined:
+            what, k = self.redefined[cid]
+            self.redefined[cid] = (what, k + 1)
+            return
         if cid in self.skipped:
             self.skipped[cid] += 1
             return
@@ -690,6 +723,8 @@ class _Scan:
             self._schema(body)
         elif op == OP_CHANNEL:
             self._channel(body)
+        elif op == OP_ATTACHMENT:
+            self._attachment(body)
         elif op == OP_METADATA:
             name, pos = _read_str(body, 0)
             meta, _ = _read_map(body, pos)
@@ -714,6 +749,19 @@ class _Scan:
                         severity="minor",
                     )
                 )
+
+    def _attachment(self, body: memoryview) -> None:
+        """Keep a small JSON attachment (a GeoJSON route, say); others are not read."""
+        try:
+            name, pos = _read_str(body, 16)  # after log_time and create_time
+            media, pos = _read_str(body, pos)
+            (n,) = _U64.unpack_from(body, pos)
+        except _CATCH:
+            return
+        low = (name.lower(), media.lower())
+        if n > _ATTACHMENT_MAX or not (low[0].endswith((".geojson", ".json")) or "json" in low[1]):
+            return
+        self.attachments[name] = bytes(body[pos + 8 : pos + 8 + n])
 
 
 class _NotMcap(Exception):
@@ -864,6 +912,17 @@ def _assemble(
                     severity="major" if not scan.parts[cid] else "minor",
                 )
             )
+    for cid, (what, k) in scan.redefined.items():
+        ch = scan.decoders.get(cid)
+        quality.append(
+            QualityIssue(
+                ch.channel if ch is not None else "*",
+                "redefined",
+                k,
+                f"{what}; the {k} message(s) after it were not decoded",
+                severity="major",
+            )
+        )
     counted = dict(scan.skipped)
     for cid, n in scan.unread.items():
         counted[cid] = counted.get(cid, 0) + n
@@ -903,6 +962,7 @@ def _assemble(
         library=scan.library,
         decoders=decoders,
         fingerprint=fingerprint,
+        attachments=dict(scan.attachments),
     )
 
 

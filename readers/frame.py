@@ -6,9 +6,10 @@ what their decoders produced through :func:`finish_channels`:
 - header stamps replace log times where the mapping asks for them;
 - a truth channel keeps only its valid rows;
 - an IMU (``_imu``) gives ``odometry.accel_mps2`` only when the odometry has none and the
-  IMU is mounted level (gravity on +z within 1 m/s², REP 103: x forward): its x
-  acceleration, interpolated at the odometry times. A rotated IMU is not used (the core
-  then differentiates the speed) and ``extra["imu"]`` says so;
+  IMU's mounting is verified (gravity on its vertical axis, REP 103: x forward, and its x
+  acceleration agreeing with the derivative of the logged speed; :func:`_imu_accel`). An
+  unverified IMU is not used (the core then uses the smoothed speed derivative) and
+  ``extra["imu"]`` says so, with the numbers;
 - WGS84 (lat_deg, lon_deg) becomes local ENU x_m, y_m; the origin is the route's, else
   the mapping's, else the first valid GNSS fix (``LogMeta.geo_origin``);
 - with a route centerline, 2-D positions are projected along it: s_m, with the lateral
@@ -24,40 +25,118 @@ from collections.abc import Mapping
 import numpy as np
 import numpy.typing as npt
 
+from erl_audit.energy import SMOOTH_WINDOW_S, SPEED_DERIVATIVE, local_linear_fit
 from erl_audit.errors import InputError
 from erl_audit.model import POSITION_CHANNELS, QualityIssue, Route
+from erl_audit.plausibility import plausible_geo
 from readers import routes
 from readers.plugin import Columns
 
-__all__ = ["finish_channels"]
+__all__ = ["finish_channels", "resolve_route"]
 
 from readers.mapping import LogMapping
 
 F64 = npt.NDArray[np.float64]
 
 
+#: Mounting check of an IMU (DESIGN §6): at rest (or over the drive when it never rests),
+#: gravity within GRAVITY_TOL of 9.81 m/s² on z and at most LEVEL_TOL on x and y together;
+#: and its smoothed x acceleration agreeing with the smoothed derivative of the logged
+#: speed: median difference within AGREE_BIAS, RMS difference within AGREE_RMS and, when
+#: the speed changes (derivative spread at least GAIN_MIN_SPREAD), the least-squares gain of
+#: the IMU on the speed derivative within AGREE_GAIN.
+GRAVITY_TOL = 0.5
+LEVEL_TOL = 0.3
+AGREE_BIAS = 0.2
+AGREE_RMS = 0.3
+AGREE_GAIN = (0.8, 1.25)
+GAIN_MIN_SPREAD = 0.2
+_G = 9.80665
+#: Speeds at or below this are "at rest" for the gravity check (AuditConfig.rest_speed_mps).
+REST_SPEED_MPS = 0.1
+
+
 def _imu_accel(odo: Columns, imu: Columns, extra: dict[str, object]) -> None:
-    """odometry.accel_mps2 from a level IMU (see the module docstring)."""
+    """odometry.accel_mps2 from an IMU whose mounting is verified (constants above): its
+    x acceleration, smoothed like the speed derivative and interpolated at the odometry
+    times. Otherwise the core uses the smoothed speed derivative; ``extra["imu"]`` says
+    which, with the numbers."""
     if "accel_mps2" in odo or len(imu.get("t_ns", ())) < 2 or len(odo["t_ns"]) < 2:
         return
     ax, ay, az = (np.asarray(imu[k], dtype=np.float64) for k in ("ax_mps2", "ay_mps2", "az_mps2"))
-    g = (float(np.nanmedian(ax)), float(np.nanmedian(ay)), float(np.nanmedian(az)))
-    level = abs(g[2] - 9.80665) < 1.0 and abs(g[0]) < 1.0 and abs(g[1]) < 1.0
-    if not level:
-        extra["imu"] = (
-            "not used for accel_mps2: the IMU is not mounted level (median acceleration "
-            f"x {g[0]:.2f}, y {g[1]:.2f}, z {g[2]:.2f} m/s²; gravity should be on +z); the audit "
-            "differentiates the odometry speed instead"
-        )
-        return
     t_imu = np.asarray(imu["t_ns"], dtype=np.int64)
     t_odo = np.asarray(odo["t_ns"], dtype=np.int64)
     t0 = int(t_odo[0])
-    ok = np.isfinite(ax)
-    odo["accel_mps2"] = np.interp(
-        (t_odo - t0).astype(np.float64), (t_imu[ok] - t0).astype(np.float64), ax[ok]
+    ti = (t_imu - t0).astype(np.float64) / 1e9
+    to = (t_odo - t0).astype(np.float64) / 1e9
+    ok = np.isfinite(ax) & np.isfinite(ay) & np.isfinite(az)
+    if ok.sum() < 2:
+        return
+    ti, ax, ay, az = ti[ok], ax[ok], ay[ok], az[ok]
+    u = np.asarray(odo["speed_mps"], dtype=np.float64)
+    fin = np.isfinite(u)
+    if fin.sum() < 2:
+        return
+    at_rest = np.abs(np.interp(ti, to[fin], u[fin])) <= REST_SPEED_MPS
+    sel = at_rest if at_rest.sum() >= 10 else np.ones(len(ti), dtype=bool)
+    ax_s = local_linear_fit(ti, ax)[0]
+    a_imu = np.interp(to[fin], ti, ax_s)
+    a_speed = local_linear_fit(to[fin], u[fin])[1]
+    diff = a_imu - a_speed
+    bias = float(np.median(diff))
+    rms = float(np.sqrt(np.mean(diff**2)))
+    # gravity on x is seen at rest; a vehicle that never rests has its x judged by the
+    # agreement with the speed derivative alone
+    resting = sel is at_rest
+    g = (float(np.median(ax[sel])), float(np.median(ay[sel])), float(np.median(az[sel])))
+    where = "at rest" if resting else "over the drive"
+    tilt = float(np.hypot(g[0], g[1])) if resting else abs(g[1])
+    level = abs(g[2] - _G) <= GRAVITY_TOL and tilt <= LEVEL_TOL
+    agree = abs(bias) <= AGREE_BIAS and rms <= AGREE_RMS
+    facts = (
+        f"median acceleration {where} x {g[0]:.2f}, y {g[1]:.2f}, z {g[2]:.2f} m/s²; x against "
+        f"the speed derivative: bias {bias:+.2f}, RMS {rms:.2f} m/s²"
     )
-    extra["imu"] = "accel_mps2 is the level IMU's x acceleration, interpolated at odometry times"
+    dev = a_speed - float(np.mean(a_speed))
+    if float(np.std(a_speed)) >= GAIN_MIN_SPREAD:
+        gain = float(np.sum(dev * (a_imu - float(np.mean(a_imu)))) / np.sum(dev * dev))
+        agree = agree and AGREE_GAIN[0] <= gain <= AGREE_GAIN[1]
+        facts += f", gain {gain:.2f}"
+    if not (level and agree):
+        why = (
+            "gravity is not on its vertical axis (it is not mounted level)"
+            if not level
+            else "its x acceleration disagrees with the derivative of the logged speed"
+        )
+        extra["imu"] = (
+            f"not used for accel_mps2: {why} ({facts}); energy uses {SPEED_DERIVATIVE} instead"
+        )
+        return
+    odo["accel_mps2"] = np.interp(to, ti, ax_s)
+    extra["imu"] = (
+        f"accel_mps2 is the IMU's x acceleration, mounting verified ({facts}), smoothed over "
+        f"{SMOOTH_WINDOW_S:g} s and interpolated at odometry times"
+    )
+
+
+def _first_fix(cols: Mapping[str, Columns]) -> tuple[float, float, float | None] | None:
+    """(lat, lon, alt or None) of the earliest valid, plausible GNSS (else truth) fix."""
+    for name in ("gnss", "truth"):
+        c = cols.get(name)
+        if c is None or "lat_deg" not in c:
+            continue
+        lat = np.asarray(c["lat_deg"], dtype=np.float64)
+        lon = np.asarray(c["lon_deg"], dtype=np.float64)
+        ok = plausible_geo(lat, lon)  # a 91° latitude is no origin (DriveLog drops it)
+        if "valid" in c:
+            ok &= np.asarray(c["valid"], dtype=bool)
+        idx = np.flatnonzero(ok)
+        if len(idx):
+            i = int(np.argmin(np.asarray(c["t_ns"])[idx]))
+            j = int(idx[i])
+            alt = float(c["alt_m"][j]) if "alt_m" in c and np.isfinite(c["alt_m"][j]) else None
+            return (float(lat[j]), float(lon[j]), alt)
+    return None
 
 
 def _origin(
@@ -72,22 +151,58 @@ def _origin(
         return mapping.origin
     if given is not None:
         return given
-    for name in ("gnss", "truth"):
-        c = cols.get(name)
-        if c is None or "lat_deg" not in c:
-            continue
-        lat = np.asarray(c["lat_deg"], dtype=np.float64)
-        lon = np.asarray(c["lon_deg"], dtype=np.float64)
-        ok = np.isfinite(lat) & np.isfinite(lon)
-        if "valid" in c:
-            ok &= np.asarray(c["valid"], dtype=bool)
-        idx = np.flatnonzero(ok)
-        if len(idx):
-            i = int(np.argmin(np.asarray(c["t_ns"])[idx]))
-            j = int(idx[i])
-            alt = float(c["alt_m"][j]) if "alt_m" in c and np.isfinite(c["alt_m"][j]) else 0.0
-            return (float(lat[j]), float(lon[j]), alt)
-    return None
+    fix = _first_fix(cols)
+    return None if fix is None else (fix[0], fix[1], fix[2] if fix[2] is not None else 0.0)
+
+
+def resolve_route(
+    route: Route | None, columns: Mapping[str, Columns], source: str
+) -> tuple[Route | None, dict[str, object]]:
+    """The route a reader found (``source`` says where: "--route FILE", "MCAP attachment
+    'x'", ...) with its origin's altitude settled: a route that states none takes the first
+    valid GNSS fix's. Returns the route and what the manifest says about it."""
+    if route is None:
+        return None, {}
+    extra: dict[str, object] = {"route_source": source}
+    if isinstance(route, routes.GeoRoute):
+        if not route.alt_given:
+            fix = _first_fix(columns)
+            if fix is not None and fix[2] is not None:
+                route = routes.with_altitude(route, fix[2], source)
+                extra["origin_altitude"] = (
+                    f"{fix[2]:.2f} m, from the first valid GNSS fix (the route states none)"
+                )
+            else:
+                extra["origin_altitude"] = "0 m (neither the route nor a GNSS fix gives one)"
+        else:
+            extra["origin_altitude"] = f"{route.origin[2]:.2f} m, as the route states"
+    return route, extra
+
+
+#: A route off which this share of a channel's samples lie is not this drive's route.
+NOT_THIS_ROUTE_SHARE = 0.5
+
+
+def _off_route_issue(name: str, c: Columns, pr: routes.Projection, off_m: float) -> QualityIssue:
+    """Off-route samples of one channel: minor, or major when most of the drive is off it."""
+    n_off = int(pr.off_route.sum())
+    n = len(pr.s_m)
+    t = np.asarray(c["t_ns"], dtype=np.int64)[pr.off_route]
+    never = n_off >= NOT_THIS_ROUTE_SHARE * n
+    detail = (
+        f"{n_off} of {n} sample(s) lie off the route (beyond its ends or more than {off_m:g} m "
+        "from the centerline)"
+    )
+    if never:
+        fin = np.isfinite(pr.lateral_m)
+        med = float(np.median(np.abs(pr.lateral_m[fin]))) if fin.any() else float("nan")
+        detail += (
+            f": the drive never comes near this route (median {med:.0f} m from its centerline); "
+            "is it the route of this log?"
+        )
+    return QualityIssue(
+        name, "off_route", n_off, detail, int(t.min()), int(t.max()), "major" if never else "minor"
+    )
 
 
 def finish_channels(
@@ -172,17 +287,6 @@ def finish_channels(
                 }
                 n_off = int(pr.off_route.sum())
                 if n_off:
-                    t = np.asarray(c["t_ns"], dtype=np.int64)[pr.off_route]
-                    quality.append(
-                        QualityIssue(
-                            name,
-                            "off_route",
-                            n_off,
-                            f"{n_off} of {len(pr.s_m)} sample(s) lie off the route (beyond its "
-                            f"ends or more than {off_m:g} m from the centerline)",
-                            int(t.min()),
-                            int(t.max()),
-                        )
-                    )
+                    quality.append(_off_route_issue(name, c, pr, off_m))
             extra["route_projection"] = summary
     return cols, origin, extra, quality

@@ -12,12 +12,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from erl_audit.model import DriveLog, LogMeta, Route
+from erl_audit.model import DriveLog, LogMeta, QualityIssue, Route
 from readers import _mcap_hash, _mcap_io, _native, routes
 
 __all__ = ["read_mcap_log"]
 
-from readers.frame import finish_channels
+from readers.frame import finish_channels, resolve_route
 from readers.mapping import LogMapping, checked_mapping, mapping_factories
 
 F64 = npt.NDArray[np.float64]
@@ -50,7 +50,16 @@ def read_mcap_log(
     if raw is not None:
         fields = _native.meta_fields(_native.strings_to_record(raw, where), where)
     extra = dict(fields.pop("extra", {}))
+    found: list[QualityIssue] = []
     if rt is not None:
+        source = f"--route {rt.source}" if isinstance(rt, routes.GeoRoute) else "--route"
+    elif fields.get("route") is not None:
+        source = "the log's erl_audit metadata"
+    else:
+        rt, source = attached_route(content, p, found)
+    if rt is not None:
+        rt, route_notes = resolve_route(rt, content.columns, source)
+        extra.update(route_notes)
         fields["route"] = rt
     cols, origin, more, quality = finish_channels(
         content.columns,
@@ -73,7 +82,7 @@ def read_mcap_log(
             fields["vehicle_id"] = lmap.vehicle_id
         if lmap.source:
             extra["mapping"] = lmap.source
-    if isinstance(rt, routes.GeoRoute) and rt.source:
+    if isinstance(rt, routes.GeoRoute) and rt.source and source.startswith("--route"):
         extra["route_file"] = rt.source
     log_id = (
         (lmap.log_id if lmap is not None and lmap.log_id else "")
@@ -91,9 +100,53 @@ def read_mcap_log(
         **fields,
     )
     log: DriveLog = _native.build_log(
-        cols, meta, tuple(content.quality) + tuple(quality), where, "salvage" in extra
+        cols, meta, (*content.quality, *found, *quality), where, "salvage" in extra
     )
     return log
+
+
+#: Metadata keys that name a route file (any key holding "route").
+_ROUTE_KEY = "route"
+
+
+def attached_route(
+    content: _mcap_io.McapContent, path: Path, issues: list[QualityIssue]
+) -> tuple[Route | None, str]:
+    """A route the MCAP carries (DESIGN §7): a GeoJSON attachment, a metadata record value
+    holding GeoJSON, or a metadata value naming a route file beside the log. A named route
+    that is not found (or not a route) is a data_quality issue in ``issues``, never a silent
+    audit without it. Returns (route, where it came from)."""
+    for name, data in content.attachments.items():
+        if routes.looks_like_geojson(data):
+            where = f"MCAP attachment {name!r}"
+            return routes.parse_route(data, where, f"{path}#{name}"), where
+    named: list[tuple[str, str]] = []
+    for rec, values in content.metadata.items():
+        if rec == _native.METADATA_NAME:
+            continue
+        for key, value in values.items():
+            where = f"MCAP metadata {rec!r} key {key!r}"
+            if routes.looks_like_geojson(value):
+                return routes.parse_route(value, where, f"{path}#{rec}.{key}"), where
+            if _ROUTE_KEY in key.lower() or _ROUTE_KEY in rec.lower():
+                named.append((where, value.strip()))
+    for where, value in named:
+        if not value.lower().endswith((".geojson", ".json")):
+            continue
+        file = Path(value) if Path(value).is_absolute() else path.parent / value
+        if file.is_file():
+            return routes.load_route(file), f"{where}: {value}"
+        issues.append(
+            QualityIssue(
+                "*",
+                "route_missing",
+                1,
+                f"{where} names the route {value!r}, which is not beside the log ({file}); the "
+                "audit runs without a route (give it with --route)",
+                severity="major",
+            )
+        )
+    return None, ""
 
 
 def _has_line(route: object) -> bool:

@@ -3,8 +3,9 @@
 A route file (GeoJSON, RFC 7946: coordinates are ``[lon, lat]`` or ``[lon, lat, alt]``):
 
 - one ``LineString`` feature: the lane centerline in the direction of travel; its
-  ``properties.origin`` may give ``[lat_deg, lon_deg, alt_m]`` of the local ENU frame
-  (default: its first vertex);
+  ``properties.origin`` (or the collection's ``origin``) may give the local ENU frame's
+  origin as ``[lat_deg, lon_deg, alt_m]`` or an object with lat/lon/alt keys (default:
+  its first vertex); an origin without an altitude takes the first valid GNSS fix's;
 - ``Point`` features: stop bars, with ``properties`` ``signal_group``, ``intersection_id``
   and ``name`` (all optional); each is placed at its along-track position on the
   centerline. For a 1-D log, a stop bar may instead give ``properties.s_m`` (no geometry
@@ -27,7 +28,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +44,8 @@ __all__ = [
     "Projection",
     "enu_to_wgs84",
     "load_route",
+    "looks_like_geojson",
+    "parse_route",
     "project",
     "wgs84_to_enu",
 ]
@@ -62,6 +65,10 @@ class GeoRoute(Route):
     origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
     #: The route file, for the manifest.
     source: str = ""
+    #: Whether the route stated its origin's altitude (else it was 0 m or a GNSS fix's).
+    alt_given: bool = True
+    #: The GeoJSON text the route was read from (to re-read it with another altitude).
+    geojson: str = field(default="", repr=False, compare=False)
 
     @property
     def length_m(self) -> float:
@@ -240,6 +247,61 @@ def load_route(path: str | os.PathLike[str]) -> GeoRoute | Route:
         raw = p.read_bytes()
     except OSError as err:
         raise InputError(f"{where} cannot be read ({err.strerror}).") from None
+    return parse_route(raw, where, str(p))
+
+
+_LAT_KEYS = ("lat", "lat_deg", "latitude")
+_LON_KEYS = ("lon", "lon_deg", "lng", "long", "longitude")
+_ALT_KEYS = ("alt", "alt_m", "altitude", "height", "elevation")
+
+
+def _origin_of(raw: object, where: str) -> tuple[float, float, float | None]:
+    """An origin as ``[lat, lon(, alt)]`` or an object with lat/lon(/alt) keys; alt None
+    when not given."""
+    vals: list[object]
+    if isinstance(raw, Mapping):
+        low = {str(k).lower(): v for k, v in raw.items()}
+
+        def pick(keys: tuple[str, ...]) -> object:
+            return next((low[k] for k in keys if k in low), None)
+
+        vals = [pick(_LAT_KEYS), pick(_LON_KEYS)]
+        alt = pick(_ALT_KEYS)
+        if alt is not None:
+            vals.append(alt)
+    elif isinstance(raw, list | tuple):
+        vals = list(raw)
+    else:
+        vals = []
+    try:
+        o = [float(v) for v in vals]  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        o = []
+    if len(o) not in (2, 3) or not all(np.isfinite(o)) or abs(o[0]) > 90 or abs(o[1]) > 180:
+        raise InputError(
+            f"{where}: the origin must be [lat_deg, lon_deg, alt_m] or an object with lat, lon "
+            f"(and alt) keys, not {raw!r}."
+        )
+    return o[0], o[1], (o[2] if len(o) == 3 else None)
+
+
+def _stated_origin(doc: Any, line_props: Mapping[str, Any]) -> object | None:
+    """The origin the route states: on the line's properties, else on the collection
+    (top level or its properties)."""
+    for holder in (line_props, doc, doc.get("properties") if isinstance(doc, Mapping) else None):
+        if isinstance(holder, Mapping) and holder.get("origin") is not None:
+            found: object = holder["origin"]
+            return found
+    return None
+
+
+def parse_route(
+    raw: bytes | str, where: str, source: str = "", *, default_alt_m: float | None = None
+) -> GeoRoute | Route:
+    """A GeoJSON route from its text (see :func:`load_route`). The ENU origin is the stated
+    one (``origin``, on the line or the collection), else the first vertex; an origin
+    without an altitude takes ``default_alt_m`` (e.g. the first GNSS fix's), else 0 m, and
+    the route says so (``GeoRoute.alt_given``)."""
     try:
         doc = orjson.loads(raw)
     except orjson.JSONDecodeError:
@@ -278,25 +340,16 @@ def load_route(path: str | os.PathLike[str]) -> GeoRoute | Route:
             raise InputError(f"{where} holds neither a centerline nor stop bars.")
         return Route(stop_bars=tuple(bars))
     line, props = lines[0]
-    origin_raw = props.get("origin")
-    if origin_raw is not None:
-        try:
-            o = [float(v) for v in origin_raw]
-        except (TypeError, ValueError):
-            raise InputError(
-                f"{where}: properties.origin must be [lat_deg, lon_deg, alt_m]."
-            ) from None
-        if len(o) == 2:
-            o.append(0.0)
-        if len(o) != 3:
-            raise InputError(f"{where}: properties.origin must be [lat_deg, lon_deg, alt_m].")
-        origin = (o[0], o[1], o[2])
+    stated = _stated_origin(doc, props)
+    if stated is not None:
+        lat0, lon0, alt0 = _origin_of(stated, where)
     else:
-        origin = (
-            float(line[0, 1]),
-            float(line[0, 0]),
-            float(line[0, 2]) if line.shape[1] == 3 else 0.0,
-        )
+        lat0, lon0 = float(line[0, 1]), float(line[0, 0])
+        alt0 = float(line[0, 2]) if line.shape[1] == 3 else None
+    alt_given = alt0 is not None
+    if alt0 is None:
+        alt0 = default_alt_m if default_alt_m is not None else 0.0
+    origin = (lat0, lon0, float(alt0))
     alt = line[:, 2] if line.shape[1] == 3 else np.full(len(line), origin[2])
     e, n, _ = wgs84_to_enu(line[:, 1], line[:, 0], alt, origin)
     xy = np.stack([e, n], axis=1)
@@ -310,7 +363,8 @@ def load_route(path: str | os.PathLike[str]) -> GeoRoute | Route:
                 raise InputError(f"{where}: stop bar {j} has neither a Point nor a numeric s_m.")
             bars.append(_bar(float(s_val), bprops, where))
             continue
-        pe, pn, _ = wgs84_to_enu(pt[1], pt[0], origin[2], origin)
+        p_alt = float(pt[2]) if len(pt) == 3 else origin[2]
+        pe, pn, _ = wgs84_to_enu(pt[1], pt[0], p_alt, origin)
         proj = project(np.array([[float(pe), float(pn)]]), xy)
         if abs(float(proj.lateral_m[0])) > STOP_BAR_MAX_OFFSET_M:
             raise InputError(
@@ -322,8 +376,29 @@ def load_route(path: str | os.PathLike[str]) -> GeoRoute | Route:
         stop_bars=tuple(sorted(bars, key=lambda b: b.s_m)),
         centerline_xy_m=tuple((float(x), float(y)) for x, y in xy),
         origin=origin,
-        source=str(p),
+        source=source,
+        alt_given=alt_given,
+        geojson=raw.decode("utf-8", "replace") if isinstance(raw, bytes) else raw,
     )
+
+
+def looks_like_geojson(raw: bytes | str) -> bool:
+    """Whether ``raw`` parses as a GeoJSON object with a route's geometry types."""
+    try:
+        doc = orjson.loads(raw)
+    except orjson.JSONDecodeError:
+        return False
+    return isinstance(doc, Mapping) and doc.get("type") in (
+        "FeatureCollection",
+        "Feature",
+        "LineString",
+    )
+
+
+def with_altitude(route: GeoRoute, alt_m: float, where: str) -> GeoRoute | Route:
+    """The same route re-read with ``alt_m`` as the altitude of its origin (a route that
+    states none takes the first valid GNSS fix's)."""
+    return parse_route(route.geojson, where, route.source, default_alt_m=alt_m)
 
 
 def _bar(s_m: float, props: Mapping[str, Any], where: str) -> StopBar:

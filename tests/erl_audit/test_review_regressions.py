@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import pytest
 
 from erl_audit.config import AuditConfig
@@ -211,3 +212,37 @@ def test_nan_valid_flag_is_not_valid() -> None:
         extra={"gnss": {"t_ns": ts, "s_m": np.zeros(len(ts)), "valid": valid}},
     )
     assert log["gnss"]["valid"].tolist() == [bool(i % 2 == 0) for i in range(len(ts))]
+
+
+def test_clearance_source_judged_on_the_approach_own_interval() -> None:
+    """SPaT from 3 s before the drive to 4 s after GNSS ends: GNSS still covers the vehicle's
+    own interval, so the clearance is the GNSS rest point (DESIGN §6), not the belief's."""
+
+    def true_speed(x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        # 10 m/s for 5 s, then −2.5 m/s² to rest at 9 s: 50 m + 20 m = 70 m
+        return np.clip(np.where(x < 5.0, 10.0, 10.0 - 2.5 * (x - 5.0)), 0.0, None)
+
+    def true_pos(x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        xb = np.clip(x, 5.0, 9.0) - 5.0
+        return np.minimum(x, 5.0) * 10.0 + 10.0 * xb - 1.25 * xb**2
+
+    ts = times(22.0, 10.0, start_s=-3.0)  # SPaT from −3 s to 19 s (the drive: 0–15 s)
+    spat = {
+        "t_ns": ts,
+        "signal_group": np.ones(len(ts), dtype=np.int64),
+        "phase": np.full(len(ts), "red"),
+    }
+    # the odometry over-reads by 5 %: the dead-reckoned belief comes to rest at 73.5 m
+    log = make_log(
+        duration_s=15.0,
+        speed=lambda x: 1.05 * true_speed(x),
+        gnss=true_pos,
+        extra={"spat": spat},
+        bar_s_m=75.0,
+    )
+    assert log.start_ns == int(ts[0]) and log.end_ns == int(ts[-1])
+    assert secs(np.array([log["gnss"].t_ns[-1]]))[0] == 15.0
+    res = audit(log)
+    (ap,) = res.approaches
+    assert ap.position_source == "gnss"
+    assert ap.recorded.clearance_m == pytest.approx(75.0 - 70.0, abs=0.01)

@@ -10,16 +10,9 @@ import pytest
 
 import readers
 from erl_audit.app.cli import main
+from tests.real_data import real
 
-HUSKY = (
-    Path(__file__).resolve().parents[2]
-    / ".."
-    / "shared"
-    / "data"
-    / "real"
-    / "husky_ros2"
-    / "husky_parking_lot.mcap"
-)
+HUSKY = real("husky_ros2", "husky_parking_lot.mcap")
 
 pytestmark = pytest.mark.skipif(
     not HUSKY.is_file(), reason="shared/data/real/husky_ros2 is not present"

@@ -120,6 +120,7 @@ def test_empty_cells_and_bad_rows(tmp_path: Path) -> None:
     assert log["spat"]["min_end_ns"].tolist() == [NO_TIME, 99]
     kinds = sorted((q.channel, q.kind, q.count) for q in log.quality)
     assert kinds == [
+        ("*", "boot_clock", 1),  # t_ns 10: nanoseconds after boot, not wall time
         ("odometry", "non_finite", 1),
         ("odometry", "non_finite", 1),
         ("spat", "non_finite", 1),
@@ -167,6 +168,8 @@ def test_floats_round_trip_exactly(tmp_path: Path) -> None:
         ]
     )
     t = np.arange(len(values), dtype=np.int64)
-    log = DriveLog({"odometry": {"t_ns": t, "speed_mps": values}}, make_log().meta)
+    # in a column without plausibility bounds (a speed of 1e308 m/s would be dropped)
+    odo = {"t_ns": t, "speed_mps": np.zeros(len(t)), "yaw_rate_rps": values}
+    log = DriveLog({"odometry": odo}, make_log().meta)
     back = read_csv(write_csv(log, tmp_path / "f"))
-    assert back["odometry"]["speed_mps"].tobytes() == values.tobytes()
+    assert back["odometry"]["yaw_rate_rps"].tobytes() == values.tobytes()

@@ -12,16 +12,9 @@ from mcap.writer import Writer
 
 from erl_audit.model import NO_TIME
 from readers import _mcap_io, ode_spat
+from tests.real_data import real
 
-REAL = (
-    Path(__file__).resolve().parents[2]
-    / ".."
-    / "shared"
-    / "data"
-    / "real"
-    / "ode_spat"
-    / "SPATs.csv"
-)
+REAL = real("ode_spat", "SPATs.csv")
 NS = 10**9
 
 

@@ -24,9 +24,20 @@ def _header(i: int, frame: str) -> dict[str, Any]:
     return {"stamp": {"sec": t // 10**9, "nanosec": t % 10**9}, "frame_id": frame}
 
 
-def write_ros2(path: Path, topics: dict[str, tuple[str, list[dict[str, Any]]]]) -> Path:
-    """Write each topic's messages (at 10 Hz from T0, log time = stamp + 1 ms)."""
+def write_ros2(
+    path: Path,
+    topics: dict[str, tuple[str, list[dict[str, Any]]]],
+    *,
+    attachments: dict[str, bytes] | None = None,
+    metadata: dict[str, dict[str, str]] | None = None,
+) -> Path:
+    """Write each topic's messages (at 10 Hz from T0, log time = stamp + 1 ms), and the
+    given attachments and metadata records."""
     with path.open("wb") as fh, Ros2Writer(fh) as w:
+        for name, data in (attachments or {}).items():
+            w.add_attachment(T0, T0, name, "application/geo+json", data)
+        for name, values in (metadata or {}).items():
+            w.add_metadata(name, values)
         schemas = {t: w.register_msgdef(ty, ros2.MSGDEFS[ty]) for t, (ty, _) in topics.items()}
         n = max(len(m) for _, m in topics.values())
         for i in range(n):
@@ -108,8 +119,9 @@ def poses(n: int, cov: bool) -> list[dict[str, Any]]:
     return out
 
 
-def imus(n: int, level: bool) -> list[dict[str, Any]]:
-    g = {"x": 0.3, "y": 0.0, "z": 9.81} if level else {"x": 0.0, "y": 9.81, "z": 0.3}
+def imus(n: int, level: bool, ax0: float = 5.0) -> list[dict[str, Any]]:
+    """Level: x reads ax0 + 0.01·i (odoms() accelerates at 5 m/s²), z gravity; else rotated."""
+    g = {"x": ax0, "y": 0.0, "z": 9.81} if level else {"x": 0.0, "y": 9.81, "z": 0.3}
     return [
         {
             "header": _header(i, "imu"),
@@ -169,22 +181,30 @@ def test_pose_round_trip_feeds_lidar_or_truth(tmp_path: Path, cov: bool) -> None
         np.testing.assert_allclose(cols["lidar"]["h_acc_m"], 0.5)
 
 
-def test_imu_round_trip_and_accel_only_from_a_level_imu(tmp_path: Path) -> None:
+def test_imu_round_trip_and_accel_only_from_a_verified_imu(tmp_path: Path) -> None:
     base = {
-        "/odom": ("nav_msgs/msg/Odometry", odoms(20)),
+        "/odom": ("nav_msgs/msg/Odometry", odoms(20)),  # speed 10 + 0.5·i at 10 Hz: 5 m/s²
         "/fix": ("sensor_msgs/msg/NavSatFix", fixes(20)),
     }
     p = write_ros2(tmp_path / "l.mcap", {**base, "/imu": ("sensor_msgs/msg/Imu", imus(20, True))})
     imu = _content(p).columns["_imu"]
-    np.testing.assert_allclose(imu["ax_mps2"], [0.3 + 0.01 * i for i in range(20)])
+    np.testing.assert_allclose(imu["ax_mps2"], [5.0 + 0.01 * i for i in range(20)])
     assert imu["az_mps2"][0] == 9.81
     log = readers.open_log(p)
-    # same log times for IMU and odometry: the interpolation returns the IMU values
-    np.testing.assert_allclose(log["odometry"].f("accel_mps2"), [0.3 + 0.01 * i for i in range(20)])
+    # same log times for IMU and odometry; a straight line is its own least-squares smoothing
+    np.testing.assert_allclose(log["odometry"].f("accel_mps2"), [5.0 + 0.01 * i for i in range(20)])
+    assert "mounting verified" in str(log.meta.extra["imu"])
     q = write_ros2(tmp_path / "r.mcap", {**base, "/imu": ("sensor_msgs/msg/Imu", imus(20, False))})
     log2 = readers.open_log(q)
     assert "accel_mps2" not in log2["odometry"]
     assert "not mounted level" in str(log2.meta.extra["imu"])
+    # level, but reading 0.3 m/s² while the speed rises at 5 m/s²: not used
+    w = write_ros2(
+        tmp_path / "w.mcap", {**base, "/imu": ("sensor_msgs/msg/Imu", imus(20, True, 0.3))}
+    )
+    log3 = readers.open_log(w)
+    assert "accel_mps2" not in log3["odometry"]
+    assert "disagrees with the derivative of the logged speed" in str(log3.meta.extra["imu"])
 
 
 def test_ros2_log_reads_as_2d_enu_from_the_first_valid_fix(tmp_path: Path) -> None:
