@@ -179,6 +179,72 @@ def resolve_route(
     return route, extra
 
 
+#: The GNSS trace is smoothed over this window (s) and sampled every PATH_STEP_M metres
+#: into the centerline of a path built from it; it is extended PATH_EXTEND_M at both ends.
+PATH_WINDOW_S = 2.0
+PATH_STEP_M = 1.0
+PATH_EXTEND_M = 20.0
+#: A GNSS trace shorter than this (the vehicle hardly moved) gives no path.
+PATH_MIN_M = 10.0
+
+
+def _needs_gnss_path(cols: Mapping[str, Columns]) -> bool:
+    """2-D GNSS, an odometry without a pose and no belief: nothing else places the vehicle."""
+    odo, gnss = cols.get("odometry"), cols.get("gnss")
+    return (
+        odo is not None
+        and gnss is not None
+        and "belief" not in cols
+        and not ("x_m" in odo and "y_m" in odo)
+        and "x_m" in gnss
+        and "s_m" not in gnss
+    )
+
+
+def gnss_path(gnss: Columns) -> tuple[Route | None, str]:
+    """A route centerline built from the GNSS trace (valid fixes, smoothed over
+    PATH_WINDOW_S, one vertex per PATH_STEP_M, extended PATH_EXTEND_M at both ends), for a
+    log that has GNSS and speed-only odometry and no route; (None, why) when the trace is
+    too short. The path follows the GNSS, so it audits the dead-reckoned speed against the
+    fixes along it, not lateral errors."""
+    t = np.asarray(gnss["t_ns"], dtype=np.int64)
+    x = np.asarray(gnss["x_m"], dtype=np.float64)
+    y = np.asarray(gnss["y_m"], dtype=np.float64)
+    ok = np.isfinite(x) & np.isfinite(y)
+    if "valid" in gnss:
+        ok &= np.asarray(gnss["valid"], dtype=bool)
+    order = np.argsort(t[ok], kind="stable")
+    ts = (t[ok][order] - (int(t[ok][order][0]) if ok.any() else 0)).astype(np.float64) / 1e9
+    xs, ys = x[ok][order], y[ok][order]
+    if len(ts) < 3:
+        return None, ""
+    sx = local_linear_fit(ts, xs, PATH_WINDOW_S)[0]
+    sy = local_linear_fit(ts, ys, PATH_WINDOW_S)[0]
+    cum = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(sx), np.diff(sy)))])
+    if cum[-1] < PATH_MIN_M:
+        return None, ""
+    idx = np.unique(
+        np.concatenate([np.searchsorted(cum, np.arange(0.0, cum[-1], PATH_STEP_M)), [len(cum) - 1]])
+    )
+    line = np.stack([sx[idx], sy[idx]], axis=1)
+    seg = np.hypot(*np.diff(line, axis=0).T)
+    line = line[np.concatenate([[True], seg > 0])]
+    if len(line) < 2:
+        return None, ""
+
+    def extend(a: F64, b: F64) -> F64:
+        d = a - b
+        return a + d / float(np.hypot(*d)) * PATH_EXTEND_M
+
+    line = np.vstack([extend(line[0], line[1]), line, extend(line[-1], line[-2])])
+    note = (
+        f"a path built from the smoothed GNSS trace ({len(ts)} fixes, {cum[-1]:.0f} m, smoothed "
+        f"over {PATH_WINDOW_S:g} s): no route was given and the odometry has speed only, so "
+        "positions are along that path"
+    )
+    return Route(centerline_xy_m=tuple((float(a), float(b)) for a, b in line)), note
+
+
 #: A route off which this share of a channel's samples lie is not this drive's route.
 NOT_THIS_ROUTE_SHARE = 0.5
 
@@ -254,6 +320,11 @@ def finish_channels(
         alt = c.get("alt_m", np.full(len(c["t_ns"]), np.nan))
         e, n, _ = routes.wgs84_to_enu(c["lat_deg"], c["lon_deg"], alt, origin)
         c["x_m"], c["y_m"] = e, n
+    # GNSS and speed-only odometry, no route: a path from the smoothed GNSS trace
+    if route is None and _needs_gnss_path(cols):
+        route, note = gnss_path(cols["gnss"])
+        if route is not None:
+            extra["route_source"] = note
     # a route with a centerline: 2-D -> 1-D along-track
     if route is not None:
         two_d = [

@@ -53,10 +53,10 @@ def read_mcap_log(
     found: list[QualityIssue] = []
     if rt is not None:
         source = f"--route {rt.source}" if isinstance(rt, routes.GeoRoute) else "--route"
-    elif fields.get("route") is not None:
-        source = "the log's erl_audit metadata"
-    else:
+    elif fields.get("route") is None:
         rt, source = attached_route(content, p, found)
+    else:
+        source = ""  # the log's own erl_audit metadata record
     if rt is not None:
         rt, route_notes = resolve_route(rt, content.columns, source)
         extra.update(route_notes)

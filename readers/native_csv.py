@@ -36,8 +36,9 @@ from erl_audit.model import (
     QualityIssue,
     Route,
 )
-from readers import _native
+from readers import _native, routes
 from readers._native import meta_fields, metadata_record
+from readers.frame import finish_channels, resolve_route
 
 __all__ = ["METADATA_FILE", "is_csv_log", "read_csv", "write_csv"]
 
@@ -261,8 +262,20 @@ def read_csv(
             raise InputError(
                 f"{where}: {METADATA_FILE} is not valid JSON ({_first_line(err)})."
             ) from None
+        named = rec.get("route") if isinstance(rec, dict) else None
+        if isinstance(named, str):
+            rec = {k: v for k, v in rec.items() if k != "route"}
         fields = meta_fields(rec, f"{where}, {METADATA_FILE}")
+    else:
+        named = None
     issues: list[QualityIssue] = []
+    source = ""
+    if route is not None:
+        source = f"--route {route.source}" if isinstance(route, routes.GeoRoute) else "--route"
+    elif isinstance(named, str):
+        route, source = _named_route(root, named, issues)
+        if route is not None:
+            files.append(root / named)
     channels: dict[str, dict[str, npt.NDArray[Any]]] = {}
     channel_map: dict[str, str] = {}
     ignored: dict[str, list[str]] = {}
@@ -283,7 +296,19 @@ def read_csv(
         digest.update(data)
     extra = dict(fields.pop("extra", {}))
     if route is not None:
-        fields["route"] = _native.checked_route(route)
+        route, notes = resolve_route(_native.checked_route(route), channels, source)
+        extra.update(notes)
+        fields["route"] = route
+    recorded = fields.get("route")
+    finished, origin, more, quality = finish_channels(
+        channels,
+        route=recorded
+        if route is not None or (isinstance(recorded, Route) and len(recorded.centerline_xy_m) > 1)
+        else None,
+        mapping=None,
+        geo_origin=fields.pop("geo_origin", None),
+    )
+    extra.update(more)
     if ignored:
         extra["ignored_columns"] = ignored
     meta = LogMeta(
@@ -291,7 +316,27 @@ def read_csv(
         source_path=str(root),
         source_sha256=digest.hexdigest(),
         channel_map=channel_map,
+        geo_origin=origin,
         extra=extra,
         **fields,
     )
-    return DriveLog(channels, meta, quality=tuple(issues))
+    return DriveLog(finished, meta, quality=(*issues, *quality))
+
+
+def _named_route(root: Path, named: str, issues: list[QualityIssue]) -> tuple[Route | None, str]:
+    """``metadata.json`` giving the route as a file path (relative to the folder)."""
+    file = Path(named) if Path(named).is_absolute() else root / named
+    where = f"{METADATA_FILE} route {named!r}"
+    if file.is_file():
+        return routes.load_route(file), where
+    issues.append(
+        QualityIssue(
+            "*",
+            "route_missing",
+            1,
+            f"{where} is not in the log folder ({file}); the audit runs without a route (give "
+            "it with --route)",
+            severity="major",
+        )
+    )
+    return None, ""
