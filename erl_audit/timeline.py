@@ -240,3 +240,10 @@ def compute(log: DriveLog, config: AuditConfig) -> Computed:
         semantic_available=spat is not None,
         alignment=alignment,
     )
+
+
+def belief_plan(log: DriveLog, config: AuditConfig) -> tuple[str, dict[str, float | int]]:
+    """The belief the audit will use (its source and, in 2-D, the alignment fit): the same
+    step as :func:`compute`, for ``erl-audit info``. Raises InputError as the audit would."""
+    belief, alignment = _belief(log, config)
+    return belief.source, alignment

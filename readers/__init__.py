@@ -178,14 +178,10 @@ def find_logs(folder: str | os.PathLike[str]) -> list[Path]:
 from readers import describe as _describe  # noqa: E402 - before the function shadows it
 
 
-def describe(
-    path: str | os.PathLike[str],
-    *,
-    mapping: object | None = None,
-    template: str | os.PathLike[str] | None = None,
-) -> str:
-    """What a log holds and how it would be read (``erl-audit info``); see readers.describe."""
-    return _describe.describe(path, mapping=mapping, template=template)
+def describe(path: str | os.PathLike[str], **options: Any) -> str:
+    """What a log holds and how it would be read (``erl-audit info``); see readers.describe
+    (options: mapping, template, route, config, force)."""
+    return _describe.describe(path, **options)
 
 
 register_reader(".mcap", mcap_reader.read_mcap_log)

@@ -403,7 +403,9 @@ class _Scan:
             self.skipped[cid] = len(waiting[1]) if waiting else 0
             return
         self.decoders[cid] = decoder
-        self.pend[cid] = waiting if waiting else ([], [])
+        if not decoder.payloads:
+            waiting = (_Discard(), waiting[1]) if waiting else None
+        self.pend[cid] = waiting if waiting else self._new_pend(cid)
         self.parts[cid] = []
 
     def _other_message(self, cid: int, data: bytes | memoryview, a: int, b: int, t: int) -> None:
@@ -450,11 +452,15 @@ class _Scan:
                 self._schema(data[off + 9 : nxt])
             off = nxt
 
+    def _new_pend(self, cid: int) -> tuple[list[bytes], list[int]]:
+        dec = self.decoders.get(cid)
+        return (_Discard() if dec is not None and not dec.payloads else [], [])
+
     def _flush(self, cid: int) -> None:
         payloads, times = self.pend[cid]
         if not times:
             return
-        self.pend[cid] = ([], [])
+        self.pend[cid] = self._new_pend(cid)
         decoder = self.decoders[cid]
         self.msg_count[cid] = self.msg_count.get(cid, 0) + len(times)
         t = np.array(
@@ -762,6 +768,13 @@ class _Scan:
         if n > _ATTACHMENT_MAX or not (low[0].endswith((".geojson", ".json")) or "json" in low[1]):
             return
         self.attachments[name] = bytes(body[pos + 8 : pos + 8 + n])
+
+
+class _Discard(list[bytes]):
+    """The payload list of a times-only decoder: appending keeps nothing."""
+
+    def append(self, item: bytes) -> None:
+        return None
 
 
 class _NotMcap(Exception):

@@ -3,27 +3,36 @@
 For an MCAP file: every topic with its schema, encoding, message count, rate, time span
 and gaps (intervals longer than ``max(0.5 s, 3 x`` the topic's median period), the
 channel each topic would feed and by which decoder (or that it is not needed), damage
-found, and then the DriveLog it reads as (frame, rows per channel, WGS84 origin). For a
-CSV folder or file: the files with their columns and rows, then the DriveLog.
-``template=FILE`` also writes a mapping file to start from (the inferred map).
+found (times only are kept: no payload of any topic is held). For a CSV folder or file:
+the files with their rows and what each is (a channel, channels recognised from its
+header, the metadata or mapping file). Then :func:`plan`, the planning step the audit
+uses with the same mapping, route and configuration: the DriveLog (frame, rows per
+channel, route and WGS84 origin) and the belief source, or the sentence the audit would
+stop with. A folder of several logs lists each. ``template=FILE`` also writes a mapping
+file to start from: every channel recognised (never over an existing file, unless
+``force``).
 """
 
 from __future__ import annotations
 
+import csv
 import datetime as _dt
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from erl_audit.config import AuditConfig
+from erl_audit.energy import acceleration_source
 from erl_audit.errors import InputError
-from erl_audit.model import CHANNELS
+from erl_audit.model import CHANNELS, DriveLog, Route
+from erl_audit.timeline import belief_plan
 from readers import _mcap_io
 from readers import mapping as mp
 from readers.plugin import I64, ChannelDecoder, Columns, McapChannel
 
-__all__ = ["TopicInfo", "describe", "mcap_topics"]
+__all__ = ["LogPlan", "TopicInfo", "describe", "mcap_topics", "plan"]
 
 NS = 1_000_000_000
 
@@ -80,7 +89,7 @@ def mcap_topics(
             roles[ch.id] = (None, f"error: {err}")
         else:
             roles[ch.id] = (None, "not needed") if dec is None else (dec.channel, dec.name)
-        return ChannelDecoder(f"_t{ch.id}", _times, "times")
+        return ChannelDecoder(f"_t{ch.id}", _times, "times", payloads=False)
 
     content = _mcap_io.read_mcap_content(path, [factory], aux=True)
     infos = []
@@ -112,13 +121,63 @@ def _iso(t: int | None) -> str:
     return _dt.datetime.fromtimestamp(t / NS, tz=_dt.UTC).isoformat(timespec="milliseconds")
 
 
-def _log_lines(path: Path, lmap: mp.LogMapping | None) -> list[str]:
+@dataclass(frozen=True)
+class LogPlan:
+    """How ``erl-audit audit`` will read one log with the same flags (DESIGN §7): the one
+    planning step ``info`` prints. ``error`` is the sentence the audit would stop with."""
+
+    log_id: str = ""
+    frame: str = ""
+    channels: dict[str, str] = field(default_factory=dict)  # channel -> topic or file
+    rows: dict[str, int] = field(default_factory=dict)
+    belief_source: str = ""
+    alignment: dict[str, float | int] = field(default_factory=dict)
+    route_source: str = ""
+    error: str = ""
+
+
+def plan(
+    path: str | os.PathLike[str],
+    *,
+    mapping: mp.LogMapping | None = None,
+    route: Route | None = None,
+    config: AuditConfig | None = None,
+) -> tuple[LogPlan, DriveLog | None]:
+    """Read the log as the audit does (same reader, mapping, route) and decide its belief
+    as the audit does (:func:`erl_audit.timeline.belief_plan`)."""
     import readers
 
     try:
-        log = readers.open_log(path, mapping=lmap)
+        log = readers.open_log(path, mapping=mapping, route=route)
     except InputError as err:
-        return ["", f"reads as: nothing usable -- {err}"]
+        return LogPlan(error=str(err)), None
+    base = LogPlan(
+        log_id=log.meta.log_id,
+        frame=log.frame,
+        channels={k: log.meta.channel_map.get(k, "") for k in log.channels},
+        rows={k: len(v) for k, v in log.channels.items()},
+        route_source=str(log.meta.extra.get("route_source", "")),
+    )
+    try:
+        source, alignment = belief_plan(log, config or AuditConfig())
+    except InputError as err:
+        return replace(base, error=str(err)), log
+    return replace(base, belief_source=source, alignment=dict(alignment)), log
+
+
+_BELIEF_WORDS = {
+    "recorded": "the recorded belief channel",
+    "dead_reckoned": "1-D dead reckoning of the odometry speed along the route",
+    "aligned_odometry": "2-D: the odometry pose aligned once (SE(2)) to the external fixes",
+}
+
+
+def _log_lines(
+    path: Path, lmap: mp.LogMapping | None, route: Route | None, config: AuditConfig | None
+) -> list[str]:
+    pl, log = plan(path, mapping=lmap, route=route, config=config)
+    if log is None:
+        return ["", f"reads as: nothing usable -- {pl.error}"]
     out = ["", f"reads as: log {log.meta.log_id!r}, frame {log.frame}, {log.message_count} rows"]
     if log.meta.geo_origin is not None:
         lat, lon, alt = log.meta.geo_origin
@@ -131,19 +190,59 @@ def _log_lines(path: Path, lmap: mp.LogMapping | None) -> list[str]:
         out.append(
             f"  {name:<10} {len(t):>8} rows {rate:8.2f} Hz {span:8.1f} s  <- {src}  [{cols}]"
         )
-    if not log.has("belief"):
-        how = (
-            "1-D dead reckoning of the odometry speed"
-            if log.frame == "1d"
-            else ("2-D: the odometry pose aligned once (SE(2)) to the external fixes")
-        )
-        out.append(f"  belief: none recorded; the audit uses {how}")
-    for key in ("imu", "undecoded_topics", "salvage"):
+    if pl.route_source:
+        out.append(f"  route: {pl.route_source}")
+    if pl.error:
+        out.append(f"  the audit stops here: {pl.error}")
+    else:
+        fit = ""
+        if pl.alignment:
+            fit = (
+                f" (fit over {pl.alignment.get('distance_m', 0):.1f} m, "
+                f"{pl.alignment.get('fixes_used', 0)} fixes, RMS {pl.alignment.get('rms_m', 0):.2f} m)"
+            )
+        out.append(f"  belief: {pl.belief_source}: {_BELIEF_WORDS.get(pl.belief_source, '')}{fit}")
+        out.append(f"  energy acceleration: {acceleration_source(log)}")
+    for key in ("origin_altitude", "imu", "undecoded_topics", "salvage"):
         if key in log.meta.extra:
             out.append(f"  {key}: {log.meta.extra[key]}")
     for q in log.quality:
-        out.append(f"  quality: {q.channel}: {q.kind} x{q.count}: {q.detail}")
+        out.append(f"  quality ({q.severity}): {q.channel}: {q.kind} x{q.count}: {q.detail}")
     return out
+
+
+#: Files of a CSV folder that are not channels.
+_SIDE_FILES = {"metadata.json": "metadata", "mapping.toml": "mapping"}
+
+
+def _csv_lines(p: Path, inferred: dict[str, str | mp.Proposal]) -> list[str]:
+    """The files of a CSV log (folder or file): channels by name, channels recognised from
+    the header of other CSV files (proposed for the template), side files as what they are."""
+    lines = [f"CSV log {str(p)!r}:"]
+    paths = sorted(p.iterdir()) if p.is_dir() else [p]
+    for f in paths:
+        if f.name in _SIDE_FILES:
+            lines.append(f"  {f.name:<24} ({_SIDE_FILES[f.name]})")
+            continue
+        if f.suffix.lower() not in (".csv", ".jsonl"):
+            continue
+        with f.open(encoding="utf-8", errors="replace") as fh:
+            head = fh.readline().strip()
+            n = sum(1 for _ in fh)
+        if f.suffix.lower() == ".csv" and f.stem in CHANNELS:
+            inferred[f.stem] = f.name
+            role = f"channel {f.stem}"
+        elif f.suffix.lower() == ".csv":
+            guessed = mp.guess_csv(f.name, next(csv.reader([head]), []))
+            for ch, prop in guessed.items():
+                inferred.setdefault(ch, prop)
+            role = (
+                "recognised: " + ", ".join(sorted(guessed)) if guessed else "no channel recognised"
+            )
+        else:
+            role = "JSON lines (SPaT)"
+        lines.append(f"  {f.name:<24} {n:>8} rows  {role}; columns: {head[:120]}")
+    return lines
 
 
 def describe(
@@ -151,82 +250,106 @@ def describe(
     *,
     mapping: object | None = None,
     template: str | os.PathLike[str] | None = None,
+    route: Route | None = None,
+    config: AuditConfig | None = None,
+    force: bool = False,
 ) -> str:
-    """A text description of the log at ``path``; writes a mapping template when asked."""
+    """A text description of the log at ``path`` (every log of a folder that is not one
+    log itself), read as the audit reads it with the same mapping and route; writes a
+    mapping template when asked (never over an existing file unless ``force``)."""
+    import readers
+
     p = Path(path)
     if not p.exists():
         raise InputError(f"Log {str(p)!r} does not exist.")
     lmap = mp.checked_mapping(mapping)
+    one = readers.reader_for(p) is not None or (lmap is not None and lmap.has_files())
+    if p.is_dir() and not one and template is None:  # a template is for the folder as one log
+        logs = readers.find_logs(p)
+        if logs:
+            parts = [
+                f"folder {str(p)!r}: {len(logs)} log(s)",
+                *(describe(q, mapping=lmap, route=route, config=config) for q in logs),
+            ]
+            return ("\n\n" + "=" * 72 + "\n").join(parts)
     lines: list[str] = []
-    inferred: dict[str, str] = {}
+    inferred: dict[str, str | mp.Proposal] = {}
     files = False
     if p.is_file() and p.suffix.lower() == ".mcap":
-        infos, content = mcap_topics(p, lmap)
-        size = p.stat().st_size
-        lines.append(
-            f"MCAP file {str(p)!r}: {size} bytes, profile {content.profile or '-'!r}, "
-            f"library {content.library or '-'!r}"
-        )
-        starts = [i.start_ns for i in infos if i.start_ns is not None]
-        ends = [i.end_ns for i in infos if i.end_ns is not None]
-        if starts:
-            a, b = min(starts), max(ends)
-            lines.append(f"time span: {_iso(a)} .. {_iso(b)} ({(b - a) / NS:.1f} s, log time)")
-        lines.append("")
-        w = max([len(i.topic) for i in infos] + [5])
-        ws = max([len(i.schema) for i in infos] + [6])
-        lines.append(
-            f"{'topic':<{w}}  {'schema':<{ws}}  {'enc':<8} {'count':>8} {'rate Hz':>8} "
-            f"{'span s':>8} {'gaps':>5} {'longest s':>9}  channel (decoder)"
-        )
-        for i in infos:
-            span = ((i.end_ns or 0) - (i.start_ns or 0)) / NS
-            role = f"{i.channel} ({i.decoder})" if i.channel else f"- ({i.decoder})"
-            lines.append(
-                f"{i.topic:<{w}}  {i.schema:<{ws}}  {i.encoding:<8} {i.count:>8} "
-                f"{i.rate_hz:>8.2f} {span:>8.1f} {i.gaps:>5} {i.longest_gap_s:>9.2f}  {role}"
-            )
-        lines.append("")
-        lines.append("inferred channel map:")
-        best: dict[str, TopicInfo] = {}
-        for i in infos:
-            if i.channel and (i.channel not in best or i.count > best[i.channel].count):
-                best[i.channel] = i
-        for ch, i in sorted(best.items()):
-            lines.append(f"  {ch:<10} <- {i.topic}  ({i.decoder})")
-            if not ch.startswith("_"):
-                inferred[ch] = i.topic
-        if any(q.kind == "corruption" for q in content.quality):
-            lines.append("")
-            lines.append(f"damage: {content.salvage}")
-            for q in content.quality:
-                if q.kind == "corruption":
-                    lines.append(f"  {q.detail}")
+        lines += _mcap_lines(p, lmap, inferred)
     elif p.is_dir() or p.suffix.lower() in (".csv", ".jsonl"):
         files = True
-        lines.append(f"CSV log {str(p)!r}:")
-        paths = sorted(p.iterdir()) if p.is_dir() else [p]
-        for f in paths:
-            if f.suffix.lower() not in (".csv", ".jsonl", ".json", ".toml"):
-                continue
-            with f.open(encoding="utf-8", errors="replace") as fh:
-                head = fh.readline().strip()
-                n = sum(1 for _ in fh)
-            lines.append(f"  {f.name:<24} {n:>8} rows  columns: {head[:120]}")
-            if f.suffix.lower() == ".csv" and f.stem in CHANNELS:
-                inferred[f.stem] = f.name
+        lines += _csv_lines(p, inferred)
     else:
         raise InputError(f"{str(p)!r} is neither an MCAP file nor a CSV log.")
-    lines += _log_lines(p, lmap)
+    lines += _log_lines(p, lmap, route, config)
     if template is not None:
-        t = Path(template)
-        text = mp.template(inferred, files=files, header=f"template for {p.name}")
-        try:
-            t.write_text(text + "\n", encoding="utf-8")
-        except OSError as err:
-            raise InputError(
-                f"The mapping template {str(t)!r} cannot be written ({err.strerror})."
-            ) from None
-        lines.append("")
-        lines.append(f"wrote a mapping template to {str(t)!r}")
+        lines += ["", _write_template(Path(template), inferred, files, p, force)]
     return "\n".join(lines)
+
+
+def _write_template(
+    t: Path, inferred: dict[str, str | mp.Proposal], files: bool, p: Path, force: bool
+) -> str:
+    if t.exists() and not force:
+        raise InputError(
+            f"The mapping template {str(t)!r} already exists; give another file name or --force "
+            "to overwrite it."
+        )
+    text = mp.template(inferred, files=files, header=f"template for {p.name}")
+    try:
+        t.write_text(text + "\n", encoding="utf-8")
+    except OSError as err:
+        raise InputError(
+            f"The mapping template {str(t)!r} cannot be written ({err.strerror})."
+        ) from None
+    return f"wrote a mapping template to {str(t)!r} ({len(inferred)} channel(s) proposed)"
+
+
+def _mcap_lines(
+    p: Path, lmap: mp.LogMapping | None, inferred: dict[str, str | mp.Proposal]
+) -> list[str]:
+    infos, content = mcap_topics(p, lmap)
+    size = p.stat().st_size
+    lines = [
+        f"MCAP file {str(p)!r}: {size} bytes, profile {content.profile or '-'!r}, "
+        f"library {content.library or '-'!r}"
+    ]
+    starts = [i.start_ns for i in infos if i.start_ns is not None]
+    ends = [i.end_ns for i in infos if i.end_ns is not None]
+    if starts:
+        a, b = min(starts), max(ends)
+        lines.append(f"time span: {_iso(a)} .. {_iso(b)} ({(b - a) / NS:.1f} s, log time)")
+    lines.append("")
+    w = max([len(i.topic) for i in infos] + [5])
+    ws = max([len(i.schema) for i in infos] + [6])
+    lines.append(
+        f"{'topic':<{w}}  {'schema':<{ws}}  {'enc':<8} {'count':>8} {'rate Hz':>8} "
+        f"{'span s':>8} {'gaps':>5} {'longest s':>9}  channel (decoder)"
+    )
+    for i in infos:
+        span = ((i.end_ns or 0) - (i.start_ns or 0)) / NS
+        role = f"{i.channel} ({i.decoder})" if i.channel else f"- ({i.decoder})"
+        lines.append(
+            f"{i.topic:<{w}}  {i.schema:<{ws}}  {i.encoding:<8} {i.count:>8} "
+            f"{i.rate_hz:>8.2f} {span:>8.1f} {i.gaps:>5} {i.longest_gap_s:>9.2f}  {role}"
+        )
+    lines.append("")
+    lines.append("inferred channel map:")
+    best: dict[str, TopicInfo] = {}
+    for i in infos:
+        if i.channel and (i.channel not in best or i.count > best[i.channel].count):
+            best[i.channel] = i
+    for ch, i in sorted(best.items()):
+        lines.append(f"  {ch:<10} <- {i.topic}  ({i.decoder})")
+        if not ch.startswith("_"):
+            inferred[ch] = i.topic
+    if content.attachments:
+        lines.append(f"attachments: {', '.join(sorted(content.attachments))}")
+    if any(q.kind == "corruption" for q in content.quality):
+        lines.append("")
+        lines.append(f"damage: {content.salvage}")
+        for q in content.quality:
+            if q.kind == "corruption":
+                lines.append(f"  {q.detail}")
+    return lines

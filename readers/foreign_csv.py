@@ -174,7 +174,10 @@ def _channel_from_table(frame: Any, name: str, cm: mp.ChannelMapping | None, whe
         if src is None:
             continue
         if src not in header:
-            raise InputError(f"{where} has no column {src!r} (mapped to {col}).")
+            raise InputError(
+                f"{where}: the mapping gives channel {name!r} column {col} from {src!r}, which "
+                f"is not a column there (its columns: {', '.join(header[:30])})."
+            )
         wanted[col] = src
     unknown = set(fields) - set(wanted)
     if unknown:

@@ -54,9 +54,11 @@ __all__ = [
     "ChannelMapping",
     "LogMapping",
     "convert_units",
+    "guess_csv",
     "load_mapping",
     "mapping_factories",
     "template",
+    "toml_str",
 ]
 
 F64 = npt.NDArray[np.float64]
@@ -313,15 +315,10 @@ def convert_units(cols: Columns, units: Mapping[str, str], where: str) -> Column
 # ---------------------------------------------------------------------- JSON field paths
 
 
-def _path_get(obj: Any, path: tuple[str, ...]) -> Any:
+def _path_get(obj: Any, path: tuple[str, ...] | list[str]) -> Any:
+    """The value at a dotted path (object keys, list indexes, message attributes) or None."""
     for part in path:
-        if isinstance(obj, Mapping):
-            obj = obj.get(part)
-        elif isinstance(obj, list) and part.lstrip("-").isdigit():
-            i = int(part)
-            obj = obj[i] if -len(obj) <= i < len(obj) else None
-        else:
-            return None
+        obj = _step(obj, part)
         if obj is None:
             return None
     return obj
@@ -335,8 +332,48 @@ def _as_number(v: Any) -> float:
     return float("nan")
 
 
+def _fields_at(obj: Any) -> list[str]:
+    """The field names of a decoded message object (JSON object, ROS 2 message, list)."""
+    if isinstance(obj, Mapping):
+        return [str(k) for k in obj]
+    if isinstance(obj, list | tuple):
+        return [f"0..{len(obj) - 1}"] if obj else []
+    slots = getattr(type(obj), "__slots__", None)
+    if slots:
+        return [str(s) for s in slots if not str(s).startswith("_")]
+    return [k for k in vars(obj) if not k.startswith("_")] if hasattr(obj, "__dict__") else []
+
+
+def _step(obj: Any, part: str) -> Any:
+    if isinstance(obj, Mapping):
+        return obj.get(part)
+    if isinstance(obj, list | tuple):
+        if part.lstrip("-").isdigit() and -len(obj) <= int(part) < len(obj):
+            return obj[int(part)]
+        return None
+    return getattr(obj, part, None)
+
+
+def missing_path_error(channel: str, col: str, path: str, sample: Any, topic: str) -> InputError:
+    """The error for a mapped field path found in no message: names the channel, the path
+    and the fields that exist where the path stops."""
+    obj, done = sample, list[str]()
+    for part in path.split("."):
+        nxt = _step(obj, part)
+        if nxt is None:
+            break
+        obj, done = nxt, [*done, part]
+    at = ".".join(done) or "the message"
+    have = _fields_at(obj)
+    return InputError(
+        f"The mapping gives channel {channel!r} column {col} from field {path!r} of topic "
+        f"{topic!r}, which its messages do not have: {at} has "
+        + (f"the fields {', '.join(have[:30])}." if have else "no fields below it.")
+    )
+
+
 def _json_fields_decode(
-    channel: str, fields: Mapping[str, str], payloads: list[bytes], t_ns: I64
+    channel: str, fields: Mapping[str, str], topic: str, payloads: list[bytes], t_ns: I64
 ) -> Columns:
     rows = orjson.loads(b"[" + b",".join(payloads) + b"]")
     if not isinstance(rows, list) or len(rows) != len(payloads):
@@ -346,6 +383,8 @@ def _json_fields_decode(
     for col, path in fields.items():
         parts = tuple(path.split("."))
         vals = [_path_get(r, parts) for r in rows]
+        if rows and all(v is None for v in vals):
+            raise missing_path_error(channel, col, path, rows[0], topic)
         cs = spec.column(col)
         kind = cs.kind if cs is not None else "float"
         if kind == "str":
@@ -364,6 +403,7 @@ def _json_fields_decode(
 def _ros_fields_decode(
     channel: str,
     fields: Mapping[str, str],
+    topic: str,
     decoder: Any,
     payloads: list[bytes],
     t_ns: I64,
@@ -373,22 +413,19 @@ def _ros_fields_decode(
     out: Columns = {"t_ns": t_ns}
     for col, path in fields.items():
         parts = path.split(".")
-        vals = []
-        for m in msgs:
-            obj: Any = m
-            for part in parts:
-                obj = obj[int(part)] if part.isdigit() else getattr(obj, part, None)
-                if obj is None:
-                    break
-            vals.append(_as_number(obj))
-        out[col] = np.array(vals, dtype=np.float64)
+        vals = [_path_get(m, parts) for m in msgs]
+        if msgs and all(v is None for v in vals):
+            raise missing_path_error(channel, col, path, msgs[0], topic)
+        out[col] = np.array([_as_number(v) for v in vals], dtype=np.float64)
     return out
 
 
 def _field_decoder(ch: McapChannel, cm: ChannelMapping) -> ChannelDecoder | None:
     if ch.message_encoding == "json":
         return ChannelDecoder(
-            cm.channel, partial(_json_fields_decode, cm.channel, dict(cm.fields)), "json fields"
+            cm.channel,
+            partial(_json_fields_decode, cm.channel, dict(cm.fields), ch.topic),
+            "json fields",
         )
     if ch.message_encoding == "cdr" and ch.schema is not None:
         from mcap_ros2.decoder import DecoderFactory as Ros2Factory
@@ -398,7 +435,7 @@ def _field_decoder(ch: McapChannel, cm: ChannelMapping) -> ChannelDecoder | None
             return None
         return ChannelDecoder(
             cm.channel,
-            partial(_ros_fields_decode, cm.channel, dict(cm.fields), dec),
+            partial(_ros_fields_decode, cm.channel, dict(cm.fields), ch.topic, dec),
             "ros2 fields (mcap_ros2)",
         )
     return None
@@ -456,8 +493,35 @@ def mapping_factories(mapping: LogMapping | None) -> list[DecoderFactory]:
 # ---------------------------------------------------------------------- template
 
 
-def template(channel_topics: Mapping[str, str], *, files: bool = False, header: str = "") -> str:
-    """A mapping file to start from: the inferred channel -> topic (or file) map, commented."""
+def toml_str(value: str) -> str:
+    """A TOML basic string holding ``value`` exactly, whatever it contains (quotes,
+    backslashes, control characters, DEL)."""
+    out = []
+    for ch in value:
+        code = ord(ch)
+        if ch in ('"', "\\"):
+            out.append("\\" + ch)
+        elif code < 0x20 or code == 0x7F:
+            out.append(f"\\u{code:04X}")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
+
+
+#: A proposal for one channel of a template: where it comes from and, for a CSV file, its
+#: time column and format, fields and units (missing keys are left commented).
+Proposal = Mapping[str, object]
+
+
+def _inline(table: Mapping[str, str]) -> str:
+    return "{ " + ", ".join(f"{k} = {toml_str(v)}" for k, v in table.items()) + " }"
+
+
+def template(
+    channel_topics: Mapping[str, str | Proposal], *, files: bool = False, header: str = ""
+) -> str:
+    """A mapping file to start from: every channel recognised (a topic, or a file with its
+    time column, fields and units), the others commented; valid TOML whatever the names."""
     lines = [
         "# erl-audit mapping (TOML). Every key is optional; delete what you do not need.",
         *(f"# {h}" for h in header.splitlines() if h),
@@ -472,21 +536,121 @@ def template(channel_topics: Mapping[str, str], *, files: bool = False, header: 
         "",
     ]
     for name in CHANNELS:
-        src = channel_topics.get(name)
-        if src is None:
+        raw = channel_topics.get(name)
+        if raw is None:
             lines.append(f"# [channels.{name}]")
             lines.append('# topic = ""' if not files else '# file = ""')
             lines.append("")
             continue
+        prop: Proposal = raw if isinstance(raw, Mapping) else {"file" if files else "topic": raw}
         lines.append(f"[channels.{name}]")
-        key = "file" if files else "topic"
-        lines.append(f"{key} = {orjson.dumps(src).decode()}")
-        if not files:
+        key = "file" if "file" in prop else "topic"
+        lines.append(f"{key} = {toml_str(str(prop[key]))}")
+        if key == "topic":
             lines.append('# time = "header"')
         else:
-            lines.append('# time_column = "t"')
-            lines.append('# time_format = "epoch_s"   # epoch_s|epoch_ms|epoch_us|epoch_ns|iso8601')
-        lines.append('# fields = { }   # column = "source name or dotted.path"')
-        lines.append('# units = { }    # column = "km/h" | "deg" | "ms" ...')
+            tc, tf = prop.get("time_column"), prop.get("time_format")
+            lines.append(f"time_column = {toml_str(str(tc))}" if tc else '# time_column = "t"')
+            lines.append(
+                f"time_format = {toml_str(str(tf))}"
+                if tf
+                else '# time_format = "epoch_s"   # epoch_s|epoch_ms|epoch_us|epoch_ns|iso8601'
+            )
+        fields, units = prop.get("fields"), prop.get("units")
+        if isinstance(fields, Mapping) and fields:
+            lines.append(f"fields = {_inline(fields)}")
+        else:
+            lines.append('# fields = { }   # column = "source name or dotted.path"')
+        if isinstance(units, Mapping) and units:
+            lines.append(f"units = {_inline(units)}")
+        else:
+            lines.append('# units = { }    # column = "km/h" | "deg" | "ms" ...')
         lines.append("")
     return "\n".join(lines)
+
+
+#: CSV header names recognised for a template: (channel, column, pattern on the lowercased
+#: name). The first channel column a header matches wins; a header is used once.
+_GUESSES: tuple[tuple[str, str, str], ...] = (
+    ("gnss", "lat_deg", r"^(gps[ _]?|gnss[ _]?)?lat(itude)?(_deg)?(?![a-z])"),
+    ("gnss", "lon_deg", r"^(gps[ _]?|gnss[ _]?)?(lon|lng|long|longitude)(_deg)?(?![a-z])"),
+    ("gnss", "h_acc_m", r"^(h_?acc|horizontal[ _]accuracy)"),
+    ("gnss", "alt_m", r"^(alt|altitude|height|elevation)(?![a-z])"),
+    ("lead", "lead_speed_mps", r"^lead[ _]?(speed|vel)"),
+    ("lead", "gap_m", r"^(gap|headway|lead[ _]?(gap|dist))"),
+    ("odometry", "speed_mps", r"^(vehicle[ _]?|wheel[ _]?|ego[ _]?)?(speed|velocity|vel)(?![a-z])"),
+    ("odometry", "yaw_rate_rps", r"^(yaw[ _]?rate|gyro[ _]?z)"),
+    ("spat", "signal_group", r"^(signal[ _]?group|sg)(?![a-z])"),
+    ("spat", "phase", r"^(phase|signal[ _]?state|event[ _]?state)(?![a-z])"),
+    ("control", "mode", r"^(control[ _]?mode|drive[ _]?mode|mode)(?![a-z])"),
+)
+#: A channel is proposed only when its required columns are recognised.
+_NEEDS: dict[str, tuple[str, ...]] = {
+    "gnss": ("lat_deg", "lon_deg"),
+    "odometry": ("speed_mps",),
+    "lead": ("gap_m", "lead_speed_mps"),
+    "spat": ("signal_group", "phase"),
+    "control": ("mode",),
+}
+_UNIT_HINTS: tuple[tuple[str, str], ...] = (
+    ("km/h", "km/h"),
+    ("kph", "km/h"),
+    ("kmh", "km/h"),
+    ("mph", "mph"),
+    ("deg/s", "deg/s"),
+    ("knots", "kn"),
+)
+_TIME_HINTS: tuple[tuple[str, str], ...] = (
+    (r"(\(ms\)|_ms\b|msec|millis)", "epoch_ms"),
+    (r"(\(us\)|_us\b|usec|micros)", "epoch_us"),
+    (r"(\(ns\)|_ns\b|nsec|nanos)", "epoch_ns"),
+    (r"(\(s\)|_s\b|sec)", "epoch_s"),
+)
+
+
+def guess_csv(file: str, header: list[str]) -> dict[str, dict[str, object]]:
+    """Template proposals for the channels a CSV file's header names (see _GUESSES)."""
+    import re
+
+    low = [h.strip().lower() for h in header]
+    time_col = next(
+        (
+            h
+            for h, lo in zip(header, low, strict=True)
+            if re.match(
+                r"^(t_ns|t_s|t|time|timestamp|stamp|utc|gps[ _]?time|date[ _]?time)(?![a-z])", lo
+            )
+        ),
+        None,
+    )
+    found: dict[str, dict[str, str]] = {}
+    used: set[int] = set()
+    for channel, column, pat in _GUESSES:
+        if column in found.get(channel, {}):
+            continue
+        for i, lo in enumerate(low):
+            if i in used or header[i] == time_col or not re.match(pat, lo):
+                continue
+            found.setdefault(channel, {})[column] = header[i]
+            used.add(i)
+            break
+    out: dict[str, dict[str, object]] = {}
+    for channel, fields in found.items():
+        if not all(c in fields for c in _NEEDS.get(channel, ())):
+            continue
+        units = {
+            col: unit
+            for col, src in fields.items()
+            for hint, unit in _UNIT_HINTS
+            if hint in src.lower()
+        }
+        prop: dict[str, object] = {"file": file, "fields": dict(fields)}
+        if units:
+            prop["units"] = units
+        if time_col is not None:
+            prop["time_column"] = time_col
+            fmt = next((f for pat, f in _TIME_HINTS if re.search(pat, time_col.lower())), None)
+            if fmt is not None:
+                prop["time_format"] = fmt
+        out[channel] = prop
+    return out

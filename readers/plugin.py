@@ -75,6 +75,9 @@ class ChannelDecoder:
     channel: str  # the DriveLog channel (a key of erl_audit.model.CHANNELS)
     decode: BatchDecode
     name: str = ""  # e.g. "erl_audit json", for the manifest
+    #: False: the decoder needs the log times only; the scan keeps no payload bytes for it
+    #: (``decode`` is then given an empty payload list), e.g. ``erl-audit info``'s counts.
+    payloads: bool = True
 
 
 DecoderFactory = Callable[[McapChannel], ChannelDecoder | None]

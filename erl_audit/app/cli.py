@@ -131,8 +131,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     pi.add_argument("path", type=Path, metavar="PATH")
     _add_input(pi)
+    _add_monitor(pi)
     pi.add_argument(
         "--mapping-template", type=Path, metavar="FILE", help="write a mapping file to start from"
+    )
+    pi.add_argument(
+        "--force", action="store_true", help="overwrite an existing --mapping-template file"
     )
 
     ps = sub.add_parser(
@@ -379,9 +383,18 @@ def cmd_info(ns: argparse.Namespace) -> int:
     info: Callable[..., str] | None = getattr(readers, "describe", None)
     if info is not None:
         from readers.mapping import load_mapping
+        from readers.routes import load_route
 
         lmap = None if ns.mapping is None else load_mapping(ns.mapping)
-        text = info(ns.path, mapping=lmap, template=ns.mapping_template)
+        route = None if ns.route is None else load_route(ns.route)
+        text = info(
+            ns.path,
+            mapping=lmap,
+            template=ns.mapping_template,
+            route=route,
+            config=load_config(ns.config),
+            force=ns.force,
+        )
         print(text)
         return EXIT_OK
     log = open_log(ns.path, ns.mapping, ns.route)
