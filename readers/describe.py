@@ -27,6 +27,7 @@ from erl_audit.config import AuditConfig
 from erl_audit.energy import acceleration_source
 from erl_audit.errors import InputError
 from erl_audit.model import CHANNELS, DriveLog, Route
+from erl_audit.plausibility import boot_clock
 from erl_audit.timeline import belief_plan
 from readers import _mcap_io
 from readers import mapping as mp
@@ -118,6 +119,8 @@ def mcap_topics(
 def _iso(t: int | None) -> str:
     if t is None:
         return "-"
+    if boot_clock(t):  # no wall time: never a 1970 date
+        return f"boot clock +{t / NS:.3f} s"
     return _dt.datetime.fromtimestamp(t / NS, tz=_dt.UTC).isoformat(timespec="milliseconds")
 
 

@@ -23,6 +23,7 @@ from urllib.parse import quote
 import numpy as np
 
 from erl_audit.config import AuditConfig
+from erl_audit.plausibility import boot_clock
 from erl_audit.result import FINDING_KINDS
 from erl_audit.summary import (
     FLEET_SCHEMA_VERSION,
@@ -132,6 +133,8 @@ def _pct(n: int, d: int) -> str:
 def _utc(t_ns: int | None) -> str:
     if t_ns is None:
         return "—"
+    if boot_clock(t_ns):  # no wall time: never a 1970 date
+        return f"boot clock +{t_ns / 1e9:.3f} s"
     dt = _dt.datetime.fromtimestamp(t_ns / 1e9, tz=_dt.UTC)
     return dt.strftime("%Y-%m-%d %H:%M:%S")
 

@@ -28,6 +28,7 @@ import numpy.typing as npt
 from markupsafe import Markup, escape
 
 from erl_audit.model import NO_TIME, Table
+from erl_audit.plausibility import boot_clock
 from erl_audit.result import (
     AUTH_ECO,
     AUTH_FALLBACK,
@@ -105,12 +106,16 @@ CSP = (
 
 
 def _utc(t_ns: int) -> str:
+    if boot_clock(t_ns):  # no wall time: never a 1970 date
+        return f"boot clock +{t_ns / 1e9:.3f} s"
     t = dt.datetime.fromtimestamp(t_ns // 1_000_000_000, tz=dt.UTC)
     ms = (t_ns % 1_000_000_000) // 1_000_000
     return t.strftime("%Y-%m-%d %H:%M:%S") + f".{ms:03d} UTC"
 
 
 def _utc_short(t_ns: int, suffix: str = " UTC") -> str:
+    if boot_clock(t_ns):
+        return f"boot +{t_ns / 1e9:.3f} s"
     t = dt.datetime.fromtimestamp(t_ns // 1_000_000_000, tz=dt.UTC)
     ms = (t_ns % 1_000_000_000) // 1_000_000
     return t.strftime("%H:%M:%S") + f".{ms:03d}{suffix}"

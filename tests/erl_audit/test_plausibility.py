@@ -218,3 +218,17 @@ def test_silent_on_the_real_ode_spat() -> None:
     odo = {"t_ns": t0 + wall + np.arange(40) * NS // 10, "speed_mps": np.ones(40)}
     log = DriveLog({"odometry": odo, "spat": spat}, LogMeta("ode"))
     assert [q for q in log.quality if q.kind in CHECKS] == []
+
+
+def test_boot_clock_is_never_shown_as_a_1970_date(tmp_path: Path) -> None:
+    from readers.native_csv import write_csv
+    from reports import fleet_html, html
+
+    assert html._utc(5 * NS) == "boot clock +5.000 s"
+    assert html._utc_short(5_250_000_000) == "boot +5.250 s"
+    assert fleet_html._utc(5 * NS) == "boot clock +5.000 s"
+    assert html._utc(T0).startswith("2026-01-01 00:00:00")  # wall time unchanged
+    t = np.arange(11, dtype=np.int64) * NS + 5 * NS
+    log = DriveLog({"odometry": {"t_ns": t, "speed_mps": np.ones(11)}}, LogMeta("boot"))
+    text = readers.describe(write_csv(log, tmp_path / "boot"))
+    assert "1970" not in text and "boot_clock" in text
