@@ -5,7 +5,8 @@ so every reader gets the same checks. An implausible sample is excluded from the
 computation (its row dropped, or an optional value set to "not given") and counted in a
 :class:`~erl_audit.model.QualityIssue`; nothing is silently used or silently lost.
 
-Checks: a speed above :data:`MAX_SPEED_MPS`; an acceleration beyond :data:`MAX_ACCEL_MPS2`;
+Checks: a speed above :data:`MAX_SPEED_MPS`; an acceleration beyond :data:`MAX_ACCEL_MPS2`
+(given, or of the logged speed: its smoothed derivative, reported without exclusion);
 a latitude/longitude out of range, or a fix more than :data:`FAR_FIX_M` from the rest of
 the channel; SPaT end times more than :data:`MAX_END_OFFSET_S` from their message (with
 the unit the numbers probably are in); every timestamp of a channel identical; gaps of
@@ -22,6 +23,8 @@ from collections.abc import Callable
 
 import numpy as np
 import numpy.typing as npt
+
+from erl_audit.smoothing import SMOOTH_WINDOW_S, local_linear_fit
 
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
@@ -153,6 +156,8 @@ def check_channel(
                 drop |= bad
             else:
                 out[col] = np.where(bad, np.nan, v)
+    if name == "odometry" and "speed_mps" in out and n > 2:
+        _speed_jumps(t, np.asarray(out["speed_mps"], dtype=np.float64), ~drop, add)
     for col in ("accel_mps2", "lead_accel_mps2"):
         if col not in out:
             continue
@@ -232,6 +237,32 @@ def check_channel(
     if drop.any():
         out = {k: v[~drop] for k, v in out.items()}
     return out
+
+
+def _speed_jumps(t: I64, u: F64, ok: BoolA, add: AddIssue) -> None:
+    """A logged speed changing faster than MAX_ACCEL_MPS2 (its smoothed derivative): no
+    vehicle moves so; reported (which sample is wrong cannot be told), and the energy's
+    smoothed derivative does not clip it away silently."""
+    sel = ok & np.isfinite(u)
+    if sel.sum() < 3:
+        return
+    ts = (t[sel] - int(t[sel][0])).astype(np.float64) / NS
+    slope = local_linear_fit(ts, u[sel])[1]
+    bad = np.abs(slope) > MAX_ACCEL_MPS2
+    if not bad.any():
+        return
+    k = int(bad.sum())
+    a, b = _span(t[sel], bad)
+    add(
+        "implausible",
+        k,
+        f"{k} sample(s) where the speed changes faster than ±{MAX_ACCEL_MPS2:g} m/s² (up to "
+        f"{float(np.max(np.abs(slope))):.1f} m/s², smoothed over {SMOOTH_WINDOW_S:g} s): not a "
+        "vehicle's motion (a stop or a start missing from the record?)",
+        a,
+        b,
+        severity_of(k / len(ts)),
+    )
 
 
 def check_times(name: str, t: I64, add: AddIssue, *, spat_unique_groups: int = 1) -> None:

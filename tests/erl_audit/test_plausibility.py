@@ -35,7 +35,7 @@ def test_speed_above_70_dropped_and_counted() -> None:
     odo = _odo()
     odo["speed_mps"][[10, 20, 30]] = [120.0, 71.0, 70.0]  # 70.0 itself is plausible
     log = DriveLog({"odometry": odo}, LogMeta("t"))
-    (q,) = _issues(log, "implausible", "odometry")
+    (q,) = [q for q in _issues(log, "implausible", "odometry") if "above 70" in q.detail]
     assert q.count == 2
     assert "up to 120.0 m/s" in q.detail
     assert q.severity == "minor"  # 2 of 101 rows < 5 %
@@ -69,8 +69,9 @@ def test_latitude_91_is_no_fix_and_no_origin() -> None:
     lon = np.full(len(t), -71.0)
     lat[0] = 91.0  # the first fix: it must not become the ENU origin
     lat[1:] += np.arange(len(t) - 1) * 1e-5  # 1.11 m north per fix
+    odo = {**_odo(len(t)), "x_m": np.zeros(len(t)), "y_m": np.zeros(len(t))}  # a pose: stay 2-D
     cols, origin, _, _ = finish_channels(
-        {"odometry": _odo(len(t)), "gnss": {"t_ns": t, "lat_deg": lat, "lon_deg": lon}},
+        {"odometry": odo, "gnss": {"t_ns": t, "lat_deg": lat, "lon_deg": lon}},
         route=None,
         mapping=None,
     )
@@ -232,3 +233,18 @@ def test_boot_clock_is_never_shown_as_a_1970_date(tmp_path: Path) -> None:
     log = DriveLog({"odometry": {"t_ns": t, "speed_mps": np.ones(11)}}, LogMeta("boot"))
     text = readers.describe(write_csv(log, tmp_path / "boot"))
     assert "1970" not in text and "boot_clock" in text
+
+
+def test_speed_changing_faster_than_15_is_flagged() -> None:
+    odo = _odo()  # 10 Hz, 101 samples
+    odo["speed_mps"][50:] = 0.0  # 20 m/s... to 0 between two samples
+    odo["speed_mps"][:50] = 20.0
+    log = DriveLog({"odometry": odo}, LogMeta("t"))
+    (q,) = _issues(log, "implausible", "odometry")
+    # the least-squares slope over ±0.5 s (11 samples, Σt² = 1.1 s²) at the step is
+    # 20·0.1·(−15)/1.1 = −27.3 m/s²; it stays beyond 15 m/s² from 3 samples before the last
+    # 20 m/s to 4 after: 8 samples (|slope| 16.4, 21.8, 25.5, 27.3, 27.3, 25.5, 21.8, 16.4)
+    assert q.count == 8 and "up to 27.3 m/s²" in q.detail
+    assert (q.t_start_ns, q.t_end_ns) == (T0 + 46 * NS // 10, T0 + 53 * NS // 10)
+    assert q.severity == "major"  # 8 of 101 ≥ 5 %
+    assert len(log["odometry"]) == 101  # reported, not dropped: which sample is wrong is unknown
