@@ -53,3 +53,29 @@ def test_husky_audit_end_to_end(tmp_path: Path) -> None:
     assert ticks * 0.1 == pytest.approx(395.3, abs=0.2)  # the trust timeline spans the drive
     assert ap["min_tau"] == pytest.approx(0.276, abs=0.005)
     assert ap["revocation_s"] == pytest.approx(308.2, abs=0.1)  # the odometry drift revokes
+
+
+def test_husky_energy_within_bounds_derived_from_the_odometry() -> None:
+    """The recorded traction energy ∫max(P, 0) dt from the smoothed speed derivative (the IMU
+    is not verified) lies between rolling + drag over the odometry's own distance (a lower
+    bound: the net kinetic change over a drive from rest to rest is ~0) and that plus the
+    kinetic energy gained on a 1 s moving average of the speed (an upper bound)."""
+    from erl_audit.engine import audit
+
+    log = readers.open_log(HUSKY)
+    res = audit(log)
+    assert str(res.manifest["energy_acceleration"]).startswith("the smoothed derivative")
+    o = log["odometry"]
+    t = (o.t_ns - o.t_ns[0]) / 1e9
+    u = o.f("speed_mps")
+    m, g, cr, k = 1800.0, 9.81, 0.010, 0.5 * 1.2 * 0.66
+    dt = np.diff(t)
+    roll = m * g * cr * float(np.sum(0.5 * (u[1:] + u[:-1]) * dt))
+    drag = k * float(np.sum(0.5 * (u[1:] ** 3 + u[:-1] ** 3) * dt))
+    us = np.convolve(u, np.ones(11) / 11, mode="same")
+    d_ke = np.diff(0.5 * m * us**2)
+    gained = float(np.sum(d_ke[d_ke > 0]))
+    (ap,) = res.approaches
+    e = ap.recorded.energy_traction_kj * 1e3
+    assert (roll + drag) / 1e3 == pytest.approx(63.50, abs=0.05)  # 358.9 m
+    assert roll + drag <= e <= roll + drag + gained  # 63.5 kJ ≤ E ≤ 73.3 kJ
