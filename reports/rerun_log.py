@@ -97,6 +97,7 @@ from rerun.blueprint.encodings import TimelineColumn
 
 from erl_audit.errors import InputError, UsageError
 from erl_audit.model import PHASES, Table
+from erl_audit.plausibility import boot_clock
 from erl_audit.result import AuditResult
 
 __all__ = [
@@ -267,8 +268,12 @@ def _log_result(rec: rr.RecordingStream, result: AuditResult, tracks: _MapTracks
 
 def _indexes(t_ns: npt.NDArray[Any], start_ns: int) -> list[rr.TimeColumn]:
     t = np.ascontiguousarray(t_ns, dtype=np.int64)
+    if boot_clock(start_ns):  # no wall time: a duration since boot, never a 1970 date
+        wall = rr.TimeColumn("time", duration=t.astype("timedelta64[ns]"))
+    else:
+        wall = rr.TimeColumn("time", timestamp=t.view("datetime64[ns]"))
     return [
-        rr.TimeColumn("time", timestamp=t.view("datetime64[ns]")),
+        wall,
         rr.TimeColumn("t_rel", duration=(t - np.int64(start_ns)).astype("timedelta64[ns]")),
     ]
 
