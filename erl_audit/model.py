@@ -464,6 +464,7 @@ def _validate(spec: ChannelSpec, cols: dict[str, np.ndarray], issues: list[Quali
         t,
         _issue_adder(name, issues),
         spat_unique_groups=len(np.unique(out["signal_group"])) if name == "spat" else 1,
+        speed=out["speed_mps"] if name == "odometry" else None,
     )
     # SPaT carries one row per signal group per message: duplicates are per (t, group)
     if name == "spat":

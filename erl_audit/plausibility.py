@@ -156,8 +156,6 @@ def check_channel(
                 drop |= bad
             else:
                 out[col] = np.where(bad, np.nan, v)
-    if name == "odometry" and "speed_mps" in out and n > 2:
-        _speed_jumps(t, np.asarray(out["speed_mps"], dtype=np.float64), ~drop, add)
     for col in ("accel_mps2", "lead_accel_mps2"):
         if col not in out:
             continue
@@ -239,11 +237,11 @@ def check_channel(
     return out
 
 
-def _speed_jumps(t: I64, u: F64, ok: BoolA, add: AddIssue) -> None:
+def _speed_jumps(t: I64, u: F64, add: AddIssue) -> None:
     """A logged speed changing faster than MAX_ACCEL_MPS2 (its smoothed derivative): no
     vehicle moves so; reported (which sample is wrong cannot be told), and the energy's
     smoothed derivative does not clip it away silently."""
-    sel = ok & np.isfinite(u)
+    sel = np.isfinite(u)
     if sel.sum() < 3:
         return
     ts = (t[sel] - int(t[sel][0])).astype(np.float64) / NS
@@ -265,12 +263,22 @@ def _speed_jumps(t: I64, u: F64, ok: BoolA, add: AddIssue) -> None:
     )
 
 
-def check_times(name: str, t: I64, add: AddIssue, *, spat_unique_groups: int = 1) -> None:
-    """Time checks of one sorted channel: every timestamp identical; gaps of odometry and
-    belief longer than GAP_FACTOR times their own median interval (and GAP_MIN_S)."""
+def check_times(
+    name: str,
+    t: I64,
+    add: AddIssue,
+    *,
+    spat_unique_groups: int = 1,
+    speed: F64 | None = None,
+) -> None:
+    """Checks of one channel sorted by time: every timestamp identical; gaps of odometry and
+    belief longer than GAP_FACTOR times their own median interval (and GAP_MIN_S); a
+    ``speed`` changing faster than MAX_ACCEL_MPS2."""
     n = len(t)
     if n < 2:
         return
+    if speed is not None and int(t[0]) != int(t[-1]):
+        _speed_jumps(t, speed, add)
     if int(t[0]) == int(t[-1]) and n > spat_unique_groups:
         add(
             "constant_time",

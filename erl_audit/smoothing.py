@@ -34,5 +34,6 @@ def local_linear_fit(t_s: F64, y: F64, window_s: float = SMOOTH_WINDOW_S) -> tup
     den = k * s2 - s1 * s1
     ok = den > 1e-12 * np.maximum(k * s2, 1e-300)
     slope = np.where(ok, (k * sty - s1 * sy) / np.where(ok, den, 1.0), 0.0)
+    k = np.maximum(k, 1.0)  # sorted times: every window holds its own sample
     level = sy / k + slope * (tc - s1 / k) + float(np.mean(v))
     return level, slope
