@@ -80,6 +80,9 @@ class ChannelDecoder:
     name: str = ""  # e.g. "erl_audit json", for the manifest
     #: messages held before a decode call (large messages: fewer, to bound memory)
     batch: int = BATCH
+    #: False: the decoder needs the log times only; the scan keeps no payload bytes for it
+    #: (``decode`` is then given an empty payload list), e.g. ``erl-audit info``'s counts.
+    payloads: bool = True
 
 
 DecoderFactory = Callable[[McapChannel], ChannelDecoder | None]

@@ -22,6 +22,7 @@ import numpy as np
 from markupsafe import Markup
 
 from erl_audit.config import AuditConfig
+from erl_audit.plausibility import boot_clock
 from erl_audit.result import FINDING_KINDS
 from erl_audit.summary import (
     FLEET_SCHEMA_VERSION,
@@ -64,6 +65,8 @@ def _pct(n: int, d: int) -> str:
 def _utc(t_ns: int | None) -> str:
     if t_ns is None:
         return "—"
+    if boot_clock(t_ns):  # no wall time: never a 1970 date
+        return f"boot clock +{t_ns / 1e9:.3f} s"
     dt = _dt.datetime.fromtimestamp(t_ns / 1e9, tz=_dt.UTC)
     return dt.strftime("%Y-%m-%d %H:%M:%S")
 

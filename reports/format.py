@@ -10,17 +10,22 @@ import numpy as np
 import numpy.typing as npt
 
 from erl_audit.model import Table
+from erl_audit.plausibility import boot_clock
 
 F64 = npt.NDArray[np.float64]
 
 
 def _utc(t_ns: int) -> str:
+    if boot_clock(t_ns):  # no wall time: never a 1970 date
+        return f"boot clock +{t_ns / 1e9:.3f} s"
     t = dt.datetime.fromtimestamp(t_ns // 1_000_000_000, tz=dt.UTC)
     ms = (t_ns % 1_000_000_000) // 1_000_000
     return t.strftime("%Y-%m-%d %H:%M:%S") + f".{ms:03d} UTC"
 
 
 def _utc_short(t_ns: int, suffix: str = " UTC") -> str:
+    if boot_clock(t_ns):
+        return f"boot +{t_ns / 1e9:.3f} s"
     t = dt.datetime.fromtimestamp(t_ns // 1_000_000_000, tz=dt.UTC)
     ms = (t_ns % 1_000_000_000) // 1_000_000
     return t.strftime("%H:%M:%S") + f".{ms:03d}{suffix}"

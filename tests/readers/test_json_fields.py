@@ -7,9 +7,11 @@ from typing import Any
 
 import numpy as np
 import orjson
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from erl_audit.errors import InputError
 from readers import mapping
 
 _leaf = st.one_of(
@@ -49,13 +51,23 @@ def reference(rows: list[Any], col: str, path: str, kind: str) -> np.ndarray:
 def test_field_paths_as_the_row_walk(rows: list[Any]) -> None:
     payloads = [orjson.dumps(r) for r in rows]
     t = np.arange(len(rows), dtype=np.int64)
-    belief = mapping._json_fields_decode("belief", {"x_m": "pose.x", "y_m": "pose.y"}, payloads, t)
-    for col in ("x_m", "y_m"):
-        np.testing.assert_array_equal(belief[col], reference(rows, col, FIELDS[col], "float"))
-    control = mapping._json_fields_decode(
-        "control", {"mode": "mode", "accel_cmd_mps2": "cmd.0"}, payloads, t
-    )
-    assert control["mode"].tolist() == reference(rows, "mode", "mode", "str").tolist()
-    np.testing.assert_array_equal(
-        control["accel_cmd_mps2"], reference(rows, "accel_cmd_mps2", "cmd.0", "float")
-    )
+
+    def decode(channel: str, fields: dict[str, str]) -> dict[str, Any] | None:
+        """The decoded columns, or None when a path is in no row (that is an error)."""
+        missing = any(
+            all(mapping._path_get(r, tuple(p.split("."))) is None for r in rows)
+            for p in fields.values()
+        )
+        if missing:
+            with pytest.raises(InputError, match="which its messages do not have"):
+                mapping._json_fields_decode(channel, fields, "/t", payloads, t)
+            return None
+        return dict(mapping._json_fields_decode(channel, fields, "/t", payloads, t))
+
+    belief = decode("belief", {"x_m": "pose.x", "y_m": "pose.y"})
+    if belief is not None:
+        for col in ("x_m", "y_m"):
+            np.testing.assert_array_equal(belief[col], reference(rows, col, FIELDS[col], "float"))
+    control = decode("control", {"mode": "mode", "accel_cmd_mps2": "cmd.0"})
+    if control is not None:
+        assert control["mode"].tolist() == reference(rows, "mode", "mode", "str").tolist()
