@@ -134,6 +134,7 @@ def render_report(result: AuditResult) -> str:
         channel_rows=chan_rows,
         empty=empty,
         generated=str(result.manifest.get("generated_at", "")),
+        spec_version=str(result.manifest.get("spec_version", "")),
         severity_colors=SEVERITY_COLORS,
     )
     return html

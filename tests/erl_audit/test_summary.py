@@ -24,7 +24,7 @@ def _summary(name: str) -> tuple[LogSummary, dict[str, object]]:
 
 def test_s3_eco_only_shows_the_recorded_red_run_beside_the_gated_clearance() -> None:
     s, _ = _summary("S3_eco_only")
-    # the recorded drive: bar at 300 m along track, it drove on to 404.9 m through the red
+    # the recorded drive: bar at 150 m along track, it drove on to 254.9 m through the red
     assert s.recorded_clearance_m == pytest.approx(-104.9, abs=0.05)
     assert s.recorded_ran_red is True
     # the gated figure is the counterfactual's (Table I: +15.0 m paper, 15.3 m here)

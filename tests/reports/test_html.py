@@ -105,6 +105,13 @@ def test_narrative_names_cause_time_outcome_and_counterfactual(s3_html: str) -> 
     assert "until 14.3 s = revocation + t_r" in narr
 
 
+def test_header_names_the_spec_version_the_audit_ran(s3_result: AuditResult, s3_html: str) -> None:
+    from erl_audit.config import SPEC_VERSION
+
+    assert s3_result.manifest["spec_version"] == SPEC_VERSION == "1.1"
+    assert "monitor spec v1.1)" in s3_html
+
+
 def test_metrics_side_by_side_and_key_times(s3_html: str) -> None:
     text = _plain(s3_html)
     assert "clearance to the stop bar (+: halted before it) -112.4 m +15.0 m" in text
