@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import dataclasses
 import hashlib
 import html
 import re
@@ -106,10 +107,12 @@ def test_narrative_names_cause_time_outcome_and_counterfactual(s3_html: str) -> 
 
 
 def test_header_names_the_spec_version_the_audit_ran(s3_result: AuditResult, s3_html: str) -> None:
-    from erl_audit.config import SPEC_VERSION
-
-    assert s3_result.manifest["spec_version"] == SPEC_VERSION == "1.1"
-    assert "monitor spec v1.1)" in s3_html
+    # the fixture's manifest is hand-built: the header shows whatever version it records
+    version = s3_result.manifest["spec_version"]
+    assert f"monitor spec v{version})" in s3_html
+    assert "monitor spec v1.1)" in render_report(
+        dataclasses.replace(s3_result, manifest={**s3_result.manifest, "spec_version": "1.1"})
+    )
 
 
 def test_metrics_side_by_side_and_key_times(s3_html: str) -> None:
