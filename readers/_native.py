@@ -550,3 +550,26 @@ def build_log(
                 f"{where} is damaged and what could be recovered is not usable: {err}"
             ) from None
         raise
+
+
+def iso8601_to_ns(values: npt.ArrayLike, where: str, column: str = "time") -> npt.NDArray[np.int64]:
+    """ISO 8601 text cells -> int64 ns since the Unix epoch (the one parser of every CSV
+    reader). Text that is not ISO 8601, an empty cell, or a time int64 nanoseconds cannot
+    hold (before 1677 or after 2262) is one sentence, never a traceback."""
+    import pandas as pd
+
+    text = np.char.strip(np.asarray(values, dtype=np.str_))
+    try:
+        stamps = pd.to_datetime(pd.Series(text, dtype="string"), format="ISO8601", utc=True)
+    except (ValueError, TypeError, OverflowError):
+        raise InputError(f"{where}: column {column!r} is not ISO 8601 text.") from None
+    if stamps.isna().any():
+        raise InputError(f"{where}: column {column!r} has empty or unreadable values.")
+    try:
+        ns = stamps.astype("datetime64[ns, UTC]").to_numpy(dtype="datetime64[ns]")
+    except (ValueError, OverflowError):  # OutOfBoundsDatetime
+        raise InputError(
+            f"{where}: a time in column {column!r} lies outside 1677-2262, which int64 "
+            "nanoseconds cannot hold."
+        ) from None
+    return ns.view(np.int64)

@@ -119,21 +119,7 @@ def parse_times(values: npt.ArrayLike, fmt: str | None, where: str) -> npt.NDArr
     if fmt is None:
         fmt = _guess_format(text)
     if fmt == "iso8601":
-        import pandas as pd
-
-        try:
-            stamps = pd.to_datetime(pd.Series(text, dtype="string"), format="ISO8601", utc=True)
-        except (ValueError, TypeError, OverflowError):
-            raise InputError(f"{where}: the time column is not ISO 8601 text.") from None
-        if stamps.isna().any():
-            raise InputError(f"{where}: the time column has empty or unreadable values.")
-        try:
-            stamp_ns = stamps.astype("datetime64[ns, UTC]").to_numpy(dtype="datetime64[ns]")
-        except (ValueError, OverflowError):  # OutOfBoundsDatetime: before 1677 or after 2262
-            raise InputError(
-                f"{where}: a time value lies outside 1677-2262, which int64 nanoseconds cannot hold."
-            ) from None
-        return stamp_ns.view(np.int64)
+        return _native.iso8601_to_ns(text, where, "the time column")
     digits = _DIGITS.get(fmt)
     if digits is None:
         raise InputError(f"{where}: unknown time format {fmt!r}.")

@@ -188,18 +188,6 @@ def _seconds_to_ns(values: npt.NDArray[Any], where: str) -> npt.NDArray[np.int64
     return np.round(sec * 1e9).astype(np.int64)
 
 
-def _iso_to_ns(values: npt.NDArray[Any], where: str) -> npt.NDArray[np.int64]:
-    import pandas as pd
-
-    try:
-        stamps = pd.to_datetime(pd.Series(values, dtype="string"), format="ISO8601", utc=True)
-    except (ValueError, TypeError, OverflowError):
-        raise InputError(f"{where}: column 'time' is not ISO 8601 text.") from None
-    if stamps.isna().any():
-        raise InputError(f"{where}: column 'time' has empty values.")
-    return stamps.astype("datetime64[ns, UTC]").to_numpy(dtype="datetime64[ns]").view(np.int64)
-
-
 def _read_channel(
     path: Path, spec: ChannelSpec, issues: list[QualityIssue]
 ) -> tuple[dict[str, npt.NDArray[Any]], list[str]]:
@@ -266,7 +254,7 @@ def _read_channel(
     elif time_col == "t_s":
         out["t_ns"] = _seconds_to_ns(raw_t.to_numpy(zero_copy_only=False), where)
     else:
-        out["t_ns"] = _iso_to_ns(raw_t.to_numpy(zero_copy_only=False), where)
+        out["t_ns"] = _native.iso8601_to_ns(raw_t.to_numpy(zero_copy_only=False), where)
     for name in wanted:
         col = table.column(name)
         kind = known[name].kind

@@ -120,6 +120,9 @@ def test_parse_times() -> None:
     assert foreign_csv.parse_times(["1e3"], "epoch_ms", "x").tolist() == [10**9]
     with pytest.raises(InputError, match="not numbers"):
         foreign_csv.parse_times(["abc"], "epoch_ms", "x")
+    # ISO 8601 but beyond int64 nanoseconds (a fuzz find): one sentence, not a pandas error
+    with pytest.raises(InputError, match="outside 1677-2262"):
+        foreign_csv.parse_times(["0000"], "iso8601", "x")
 
 
 def test_mapping_errors(tmp_path: Path) -> None:

@@ -145,6 +145,9 @@ def test_empty_cells_and_bad_rows(tmp_path: Path) -> None:
             "must be a number",
         ),
         ({"odometry.csv": "time,speed_mps\nyesterday,1\n"}, "is not ISO 8601"),
+        # year 0 and 1500 are ISO 8601 but beyond int64 ns (1677-2262): a sentence (fuzz find)
+        ({"odometry.csv": "time,speed_mps\n0000,1\n"}, "outside 1677-2262"),
+        ({"odometry.csv": "time,speed_mps\n1500-01-01T00:00:00Z,1\n"}, "outside 1677-2262"),
         ({"notes.txt": "x"}, "is not a CSV log"),
     ],
 )
