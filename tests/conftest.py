@@ -2,9 +2,18 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# CI runs the property and fuzz tests on a fixed, reproducible draw (a red CI run can be
+# replayed exactly); developers' runs keep exploring new inputs. Everything found either
+# way becomes a named regression test.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
 #: the second configuration of :func:`sample_audits`
