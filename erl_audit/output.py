@@ -116,7 +116,6 @@ def finding_dict(f: Finding, start_ns: int) -> dict[str, Any]:
 def result_dict(result: AuditResult) -> dict[str, Any]:
     start = result.start_ns
     ev = result.evidence
-    groups = list(ev.signal_groups) + [None] * len(result.approaches)
     out: dict[str, Any] = _clean(
         {
             "schema_version": SCHEMA_VERSION,
@@ -124,11 +123,7 @@ def result_dict(result: AuditResult) -> dict[str, Any]:
             "verdict": result.verdict,
             "manifest": result.manifest,
             "approach_index": APPROACH_INDEX,
-            "approaches": [
-                {**approach_dict(a, start), "signal_group": groups[i]}
-                for i, a in enumerate(result.approaches)
-            ],
-            "availability_max_age_s": dict(ev.max_age_s),
+            "approaches": [approach_dict(a, start) for a in result.approaches],
             "findings": [finding_dict(f, start) for f in result.findings],
             "data_quality": [asdict(q) for q in ev.quality],
             "semantic_available": result.semantic_available,

@@ -54,10 +54,16 @@ def test_audit_json_documents_index_group_and_windows() -> None:
             }
         },
     )
-    doc = result_dict(audit(log))
+    res = audit(log)
+    doc = result_dict(res)
     assert "count from 0" in doc["approach_index"] and "index + 1" in doc["approach_index"]
-    assert [a["signal_group"] for a in doc["approaches"]] == [1]  # the stop bar's group
-    assert doc["availability_max_age_s"] == {"gnss": 0.5, "spat": AuditConfig().stale_after_s}
+    # the stop bar's group, stated once (the core's signal view)
+    assert [a["signal"] for a in doc["approaches"]] == [{"group": 1, "chosen_by": "stop_bar"}]
+    assert all("signal_group" not in a for a in doc["approaches"])
+    # the windows are stated once in audit.json (sensors) and the evidence carries the same
+    assert "availability_max_age_s" not in doc
+    assert doc["sensors"]["gnss"]["max_age_s"] == 0.5
+    assert res.evidence.max_age_s == {"gnss": 0.5, "spat": AuditConfig().stale_after_s}
 
 
 def test_evidence_parquet_round_trip(tmp_path: object) -> None:
