@@ -11,6 +11,7 @@ import numpy.typing as npt
 
 from erl_audit.model import Table
 from erl_audit.plausibility import boot_clock
+from erl_audit.wording import fmt_num
 
 F64 = npt.NDArray[np.float64]
 
@@ -34,7 +35,7 @@ def _utc_short(t_ns: int, suffix: str = " UTC") -> str:
 def _f(v: float | None, digits: int = 1, unit: str = "") -> str:
     if v is None or not math.isfinite(v):
         return "n/a"
-    s = f"{v:.{digits}f}"
+    s = fmt_num(v, digits)  # the wording engine's rounding: the page agrees with audit.json
     if s.startswith("-") and float(s) == 0:
         s = s[1:]
     return f"{s}\u202f{unit}" if unit else s
@@ -67,10 +68,10 @@ class _Clock:
         return (int(t_ns) - self.start_ns) / 1e9
 
     def label(self, t_ns: int) -> str:
-        return f"{self.s(t_ns):.1f}\u202fs"
+        return _f(self.s(t_ns), 1, "s")
 
     def both(self, t_ns: int) -> str:
-        return f"{self.s(t_ns):.1f}\u202fs ({_utc_short(t_ns)})"
+        return f"{self.label(t_ns)} ({_utc_short(t_ns)})"
 
     def arr(self, t_ns: npt.NDArray[np.int64]) -> F64:
         return (t_ns - self.start_ns).astype(np.float64) / 1e9

@@ -1,0 +1,470 @@
+"""Every number a person reads in report.html and index.html agrees with the artifacts.
+
+Over every sample log and a set of hand-made logs (a lead, no SPaT, 2-D, no truth, several
+bars) audited through the CLI, each report's verdict box, narrative, metric and event tables
+and findings table is parsed and every number checked against audit.json within its displayed
+precision (shown with d decimals, it must equal the audit.json value rounded to d decimals,
+half even or half away from zero); the fleet index's numbers are checked against
+logs.parquet. Numbers in free sentences must be one of the values audit.json holds for that
+finding or approach (or a time, share, difference of them); table cells are checked against
+the one field they show.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import html
+import json
+import math
+import re
+from collections.abc import Iterable, Iterator, Mapping
+from datetime import UTC, datetime
+from decimal import ROUND_HALF_EVEN, ROUND_HALF_UP, Decimal
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from erl_audit.model import DriveLog, LogMeta, Route, StopBar
+from erl_audit.simulate import simulate
+
+pytestmark = pytest.mark.slow
+
+SAMPLES = Path(__file__).resolve().parents[2] / "sample_logs"
+NS = 1_000_000_000
+#: a number as shown: optional sign (hyphen or minus, not the en dash of a range), digits
+NUM = re.compile(r"(?<![\w.·/])([-+−]?)(\d+(?:\.\d+)?)(?![\w.]*\d)(?!\w)")
+UTC_FULL = re.compile(r"(\d{4}-\d\d-\d\d) (\d\d:\d\d:\d\d(?:\.\d+)?) UTC")
+UTC_SHORT = re.compile(r"(?<![\d-])(\d\d:\d\d:\d\d\.\d+) UTC")
+#: names and formulas whose digits are not quantities
+NOT_NUMBERS = re.compile(
+    r"Theorem \d|Lemma \d(?:'s)?|Table I|assumption \w+|ln\(1/τ[^)]*\)|σ_r·ln\(1/τ\)"
+    r"|\bS\d\b|\bF\d+\b|[gτσ]_\w+|1-D|2-D|m/s²|m/s|kJ|r̄|[Aa]pproach \d+|signal group \d+"
+)
+
+
+class Counter:
+    def __init__(self) -> None:
+        self.n = 0
+        self.bad: list[str] = []
+
+    def check(self, ok: bool, what: str) -> None:
+        self.n += 1
+        if not ok:
+            self.bad.append(what)
+
+
+def decimals(shown: str) -> int:
+    return len(shown.split(".")[1]) if "." in shown else 0
+
+
+def agrees(shown: str, value: float | None) -> bool:
+    """``shown`` (a decimal string, maybe signed) is ``value`` rounded to its decimals."""
+    if value is None or not math.isfinite(value):
+        return False
+    s = shown.replace("−", "-").lstrip("+")
+    q = Decimal(1).scaleb(-decimals(s))
+    want = Decimal(s)
+    v = Decimal(repr(float(value)))
+    return any(v.quantize(q, rounding=r) == want for r in (ROUND_HALF_EVEN, ROUND_HALF_UP))
+
+
+def leaves(obj: object) -> Iterator[tuple[str, float]]:
+    """Every numeric leaf of a JSON value, with its key."""
+    stack: list[tuple[str, object]] = [("", obj)]
+    while stack:
+        key, o = stack.pop()
+        if isinstance(o, Mapping):
+            stack.extend((str(k), v) for k, v in o.items())
+        elif isinstance(o, list | tuple):
+            stack.extend((key, v) for v in o)
+        elif isinstance(o, bool) or o is None:
+            continue
+        elif isinstance(o, int | float):
+            yield key, float(o)
+
+
+def pool_of(objs: Iterable[object], start_ns: int) -> list[float]:
+    """The values a sentence may show: the numeric leaves of ``objs`` (times as s from the
+    log start), their magnitudes, shares as percentages."""
+    out: list[float] = []
+    for o in objs:
+        for key, v in leaves(o):
+            if key.endswith("_ns") or (key == "" and v > 1e17):
+                v = (v - start_ns) / NS
+            out.extend((v, abs(v)))
+            if abs(v) <= 1.0:
+                out.append(100 * abs(v))
+    return out
+
+
+def in_pool(shown: str, pool: Iterable[float]) -> bool:
+    return any(agrees(shown, v) for v in pool)
+
+
+def must(m: re.Match[str] | None) -> re.Match[str]:
+    assert m is not None
+    return m
+
+
+def text_of(fragment: str) -> str:
+    return html.unescape(re.sub(r"<[^>]+>", "", fragment))
+
+
+def section(page: str, name: str) -> str:
+    m = re.search(rf'<section id="{name}">(.*?)</section>', page, re.S)
+    assert m is not None, name
+    return m.group(1)
+
+
+def cells(row: str) -> list[str]:
+    return [c for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", row, re.S)]
+
+
+def utc_ns(date: str, clock: str) -> int:
+    whole, _, frac = clock.partition(".")
+    d = datetime.strptime(f"{date} {whole}", "%Y-%m-%d %H:%M:%S").replace(tzinfo=UTC)
+    return int(d.timestamp()) * NS + (int(frac.ljust(9, "0")) if frac else 0)
+
+
+def check_sentence(
+    c: Counter, sentence: str, pool: list[float], ns_pool: list[int], where: str, start_ns: int
+) -> None:
+    """Every number and UTC time in ``sentence`` is in ``pool`` / ``ns_pool``."""
+    date0 = datetime.fromtimestamp(start_ns // NS, UTC).strftime("%Y-%m-%d")
+    for m in UTC_FULL.finditer(sentence):
+        t = utc_ns(m.group(1), m.group(2))
+        prec = 10 ** (9 - decimals(m.group(2)))
+        c.check(any(abs(t - x) < prec for x in ns_pool), f"{where}: UTC {m.group(0)}")
+    for m in UTC_SHORT.finditer(sentence):
+        t = utc_ns(date0, m.group(1))
+        c.check(any(abs(t - x) < 1_000_000 for x in ns_pool), f"{where}: UTC {m.group(0)}")
+    rest = NOT_NUMBERS.sub(" ", UTC_SHORT.sub(" ", UTC_FULL.sub(" ", sentence)))
+    for m in NUM.finditer(rest):
+        shown = m.group(1).replace("−", "-") + m.group(2)
+        ok = in_pool(shown, pool) or in_pool(m.group(2), pool)
+        c.check(ok, f"{where}: {shown!r} in {sentence!r}")
+
+
+# --- the logs --------------------------------------------------------------------------
+
+
+def _with(
+    log: DriveLog, *, drop: tuple[str, ...] = (), add: Mapping[str, Any] | None = None, **meta: Any
+) -> DriveLog:
+    ch = {k: v for k, v in log.channels.items() if k not in drop}
+    ch.update(add or {})
+    return DriveLog(ch, dataclasses.replace(log.meta, **meta), log.quality)
+
+
+def hand_made() -> dict[str, DriveLog]:
+    s3 = simulate("S3", "eco_only")
+    s0 = simulate("S0", "eco_only")
+    s5 = simulate("S5", "eco_only")
+    t = np.asarray(s0.channels["odometry"]["t_ns"])[::5]
+    n = len(t)
+    lead = {
+        "t_ns": t,
+        "gap_m": np.linspace(40.0, 3.0, n),
+        "lead_speed_mps": np.full(n, 6.0),
+        "lead_accel_mps2": np.zeros(n),
+    }
+    bar1 = s3.meta.route.stop_bars[0] if s3.meta.route is not None else StopBar(150.0, 1)
+    tp = np.asarray(s0.channels["odometry"]["t_ns"])
+    x = np.linspace(0.0, 200.0, len(tp))
+    planar = DriveLog(
+        {
+            "odometry": {"t_ns": tp, "speed_mps": np.full(len(tp), 200.0 / 30.0)},
+            "belief": {"t_ns": tp, "x_m": x + 0.5, "y_m": 0.5 * x},
+            "gnss": {"t_ns": tp[::5], "x_m": x[::5] + 1.0, "y_m": 0.5 * x[::5]},
+            "lidar": {"t_ns": tp[::5], "x_m": x[::5], "y_m": 0.5 * x[::5] + 0.3},
+        },
+        LogMeta(log_id="H_planar", vehicle_id="hand-2"),
+    )
+    return {
+        "H_lead": _with(s0, add={"lead": lead}, log_id="H_lead", vehicle_id="hand-1"),
+        "H_no_spat": _with(s3, drop=("spat",), log_id="H_no_spat", vehicle_id="hand-1"),
+        "H_no_truth": _with(s5, drop=("truth",), log_id="H_no_truth", vehicle_id="hand-1"),
+        "H_planar": planar,
+        "H_two_bars": _with(
+            s3,
+            log_id="H_two_bars",
+            vehicle_id="hand-2",
+            route=Route((bar1, StopBar(230.0, bar1.signal_group, 2, "second bar"))),
+        ),
+    }
+
+
+@pytest.fixture(scope="module")
+def audited(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
+    """Two fleet output folders: the sample logs and the hand-made logs."""
+    from erl_audit.app import cli
+    from erl_audit.app.exit_codes import EXIT_FINDINGS, EXIT_OK
+    from readers.native_mcap import write_mcap
+
+    root = tmp_path_factory.mktemp("consistency")
+    logs = root / "hand_made"
+    logs.mkdir()
+    for name, log in hand_made().items():
+        write_mcap(log, logs / f"{name}.mcap")
+    outs = []
+    for src, name in ((SAMPLES, "samples"), (logs, "hand")):
+        out = root / name
+        code = cli.main(["audit", str(src), "-o", str(out), "--no-rrd", "--jobs", "2"])
+        assert code in (EXIT_OK, EXIT_FINDINGS), code
+        outs.append(out)
+    return outs
+
+
+# --- the report ------------------------------------------------------------------------
+
+
+METRICS: dict[str, str] = {
+    "clearance to the stop bar": "clearance_m",
+    "rest / end position s": "rest_s_m",
+    "traction energy": "energy_traction_kj",
+    "battery energy": "energy_battery_kj",
+    "minimum lead gap": "min_gap_m",
+}
+
+
+def check_report(c: Counter, folder: Path, start_ns: int) -> None:
+    page = (folder / "report.html").read_text(encoding="utf-8")
+    a = json.loads((folder / "audit.json").read_text(encoding="utf-8"))
+    cfg = a["manifest"]["config"]
+    findings = a["findings"]
+    approaches = {ap["index"]: ap for ap in a["approaches"]}
+    where = folder.name
+    cfg_pool = pool_of([cfg], start_ns)
+
+    # verdict box
+    summ = section(page, "summary")
+    m = re.search(r'<div class="word">(\w+)</div>', summ)
+    c.check(m is not None and m.group(1) == a["verdict"], f"{where}: verdict")
+    for sev, n in re.findall(r'<span class="sev (\w+)">\w+</span> (\d+)</span>', summ):
+        c.check(int(n) == sum(f["severity"] == sev for f in findings), f"{where}: {sev} count")
+    by_sentence = {f["sentence"]: f for f in findings}
+    for li in re.findall(r"<li>(.*?)</li>", summ, re.S):
+        sentence = text_of(re.sub(r'<span class="sev \w+">\w+</span>\s*', "", li))
+        f = by_sentence.get(sentence)
+        c.check(f is not None, f"{where}: headline {sentence!r} is a finding's sentence")
+        if f is not None:
+            check_finding_sentence(c, f, approaches, cfg, start_ns, where)
+
+    # the findings table, row by row against audit.json's findings in order
+    rows = re.findall(r'<tr id="finding-\d+">(.*?)</tr>', section(page, "findings"), re.S)
+    c.check(len(rows) == len(findings), f"{where}: findings rows")
+    for row, f in zip(rows, findings, strict=False):
+        td = cells(row)
+        c.check(text_of(td[1]).replace("\u200b", "") == f["kind"], f"{where}: kind")
+        c.check(text_of(td[2]) == f["severity"], f"{where}: severity")
+        ap = text_of(td[3])
+        c.check(ap == ("log" if f["approach"] < 0 else str(f["approach"] + 1)), f"{where}: ap")
+        for shown, key in ((text_of(td[4]), "t_start_ns"), (text_of(td[5]), "t_end_ns")):
+            c.check(agrees(shown, (f[key] - start_ns) / NS), f"{where}: {f['kind']} {key}")
+        what = td[6]
+        ev = re.search(r'<span class="ev">(.*?)</span>', what, re.S)
+        sentence = text_of(what[: ev.start()] if ev else what)
+        c.check(sentence == f["sentence"], f"{where}: sentence of {f['kind']}")
+        check_finding_sentence(c, f, approaches, cfg, start_ns, where)
+        if ev:
+            check_evidence(c, text_of(ev.group(1)), f, where)
+
+    # the narratives, one per approach, in order
+    narrs = re.findall(
+        r'<div class="narr" id="approach-(\d+)">(.*?)(?=<div class="narr"|$)',
+        section(page, "approaches"),
+        re.S,
+    )
+    c.check(len(narrs) == len(approaches), f"{where}: narratives")
+    for num, body in narrs:
+        ap = approaches[int(num) - 1]
+        rec, cf = ap["recorded"], ap["counterfactual"]
+        own = [
+            ap,
+            *([f["evidence"], f["attribution"]] for f in findings if f["approach"] == ap["index"]),
+        ]
+        ns_pool = [int(v) for k, v in leaves(own) if k.endswith("_ns") or v > 1e17]
+        if ap["revocation_ns"] is not None:  # the gated vehicle brakes at revocation + t_r
+            ns_pool.append(ap["revocation_ns"] + round(cfg["t_r_s"] * NS))
+        pool = [*pool_of([own, ns_pool], start_ns), *cfg_pool, *derived(ap, cfg)]
+        head = text_of(must(re.search(r"<h3>(.*?)(?:<span|</h3>)", body, re.S)).group(1))
+        c.check(head.startswith(f"Approach {ap['index'] + 1} "), f"{where}: heading {head!r}")
+        check_sentence(c, head, pool, ns_pool, f"{where} heading", start_ns)
+        para = text_of(must(re.search(r"<p>(.*?)</p>", body, re.S)).group(1))
+        check_sentence(c, para, pool, ns_pool, f"{where} narrative {num}", start_ns)
+        tables = re.findall(r"<tbody>(.*?)</tbody>", body, re.S)
+        for row in re.findall(r"<tr>(.*?)</tr>", tables[0], re.S):
+            label, r_s, g_s = (text_of(x) for x in cells(row))
+            column = next((v for k, v in METRICS.items() if label.startswith(k)), None)
+            for shown, side in ((r_s, rec), (g_s, cf)):
+                value = NUM.search(shown.replace("−", "-"))
+                if value is None:
+                    if label == "came to rest" and side is not None:
+                        c.check(shown == ("yes" if side["stopped"] else "no"), f"{where}: rest")
+                    elif label == "ran the red" and side is not None:
+                        c.check(shown == ("YES" if side["ran_red"] else "no"), f"{where}: red")
+                    continue
+                c.check(column is not None and side is not None, f"{where}: metric {label!r}")
+                if column is not None and side is not None:
+                    v = side[column]
+                    c.check(
+                        agrees(value.group(1) + value.group(2), v),
+                        f"{where}: {label} {shown!r} vs {v}",
+                    )
+        for row in re.findall(r"<tr>(.*?)</tr>", tables[1], re.S):
+            label, s, utc = (text_of(x) for x in cells(row))
+            check_sentence(c, f"{s} {utc}", pool, ns_pool, f"{where} event {label!r}", start_ns)
+            want: str | None = {"approach start": "t_start_ns", "approach end": "t_end_ns"}.get(
+                label
+            )
+            if label.startswith("Table I trigger"):
+                want = "trigger_ns"
+            if want is not None:
+                got = NUM.search(s)
+                c.check(
+                    got is not None and agrees(got.group(2), (ap[want] - start_ns) / NS),
+                    f"{where}: {label} {s}",
+                )
+
+
+def derived(ap: Mapping[str, Any], cfg: Mapping[str, Any]) -> list[float]:
+    """Quantities the narrative computes from two audit.json values."""
+    out: list[float] = []
+    rec, cf = ap["recorded"], ap["counterfactual"]
+    if cf is not None:
+        for k in ("energy_traction_kj", "energy_battery_kj"):
+            d = cf[k] - rec[k]
+            out += [d, abs(d)]
+            if rec[k]:
+                out += [100 * d / rec[k], abs(100 * d / rec[k])]
+    return out
+
+
+def check_finding_sentence(
+    c: Counter,
+    f: Mapping[str, Any],
+    approaches: Mapping[int, Any],
+    cfg: Mapping[str, Any],
+    start_ns: int,
+    where: str,
+) -> None:
+    objs: list[object] = [
+        f["evidence"],
+        f["attribution"],
+        f["intervals_ns"],
+        {"t_start_ns": f["t_start_ns"], "t_end_ns": f["t_end_ns"]},
+        cfg,
+    ]
+    ap = approaches.get(f["approach"])
+    if ap is not None:
+        objs.append(ap)
+    ev = f["evidence"]
+    if isinstance(ev.get("max_error_m"), float) and isinstance(ev.get("alert_limit_m"), float):
+        objs.append([ev["max_error_m"] - ev["alert_limit_m"]])  # "… m past the alert limit"
+    ns_pool = [int(v) for k, v in leaves(objs) if k.endswith("_ns") or v > 1e17]
+    check_sentence(
+        c, f["sentence"], pool_of(objs, start_ns), ns_pool, f"{where} {f['kind']}", start_ns
+    )
+
+
+def check_evidence(c: Counter, ev: str, f: Mapping[str, Any], where: str) -> None:
+    """``key = value`` pairs of the evidence line against the finding's evidence."""
+    evidence = f["evidence"]
+    for key, shown in re.findall(r"(\w+) = ([-+]?\d+(?:\.\d+)?)(?=;|$)", ev):
+        if key in evidence and isinstance(evidence[key], int | float):
+            c.check(agrees(shown, evidence[key]), f"{where}: evidence {key} {shown}")
+
+
+# --- the fleet index -------------------------------------------------------------------
+
+
+INDEX_COLUMNS: dict[str, str] = {
+    "confirmed_revocation": "n_confirmed_revocation",
+    "missed_revocation": "n_missed_revocation",
+    "inadmissible_authority": "n_inadmissible_authority",
+    "point_of_no_return": "n_point_of_no_return",
+    "bound_violation": "n_bound_violation",
+    "recorded_hazard": "n_recorded_hazard",
+    "data_quality": "n_data_quality",
+    "configuration": "n_configuration",
+}
+
+
+def check_index(c: Counter, out: Path) -> None:
+    page = (out / "index.html").read_text(encoding="utf-8")
+    logs = pd.read_parquet(out / "logs.parquet")
+    per_log = logs.groupby("log_key", sort=False)
+    heads = re.search(r'<table id="logs".*?<thead><tr>(.*?)</tr>', page, re.S)
+    assert heads is not None
+    titles = [
+        (m.group(1) or "") + "|" + text_of(m.group(2))
+        for m in re.finditer(r'<th[^>]*?(?:title="([^"]*)")?[^>]*>(.*?)</th>', heads.group(1))
+    ]
+    body = page[heads.end() :].split("</tbody>")[0]
+    rows = re.findall(r"<tr data-verdict[^>]*>(.*?)</tr>", body, re.S)
+    c.check(len(rows) == per_log.ngroups, f"{out.name}: index rows")
+    for row in rows:
+        key = re.search(r'href="([^"/]+)/report.html"', row)
+        assert key is not None
+        g = per_log.get_group(key.group(1))
+        first = g.iloc[0]
+        td = cells(row)
+        for title, cell in zip(titles, td, strict=True):
+            name = title.split("|")[0]
+            v = html.unescape(cell)
+            shown = text_of(cell).split(" ")[0]
+            if name in INDEX_COLUMNS:
+                c.check(int(shown) == int(first[INDEX_COLUMNS[name]]), f"{key}: {name}")
+            elif title.endswith("|min τ"):
+                c.check(agrees(shown, float(g["min_tau"].min())), f"{key}: min τ {shown}")
+            elif title.endswith("|trigger [s]") and shown not in ("", "—", "–"):
+                c.check(agrees(shown, float(g["trigger_s"].dropna().iloc[0])), f"{key}: trig")
+            elif title.endswith("|recorded clearance [m]") and shown not in ("", "—", "–"):
+                vals = g["recorded_clearance_m"].dropna()
+                c.check(any(agrees(shown, float(x)) for x in vals), f"{key}: rec clr {shown}")
+            elif title.endswith("|gated clearance [m]") and shown not in ("", "—", "–"):
+                vals = g["gated_clearance_m"].dropna()
+                c.check(any(agrees(shown, float(x)) for x in vals), f"{key}: gated {shown}")
+            elif title.endswith("|verdict"):
+                c.check(shown == first["verdict"], f"{key}: verdict")
+            del v
+    # the header's verdict counts
+    head = re.search(r"Verdicts:(.*?)</p>", page, re.S)
+    assert head is not None
+    verdicts = per_log["verdict"].first()
+    for word, n in re.findall(r"&nbsp;(\w+)&nbsp;</span> (\d+)", head.group(1)):
+        c.check(int(n) == int((verdicts == word).sum()), f"{out.name}: {word} count")
+    # the pooled rates, the "all vehicles" row
+    rates = re.search(r'<table id="rates">.*?<tbody>(.*?)</tbody>', page, re.S)
+    assert rates is not None
+    allrow = cells(re.findall(r"<tr>(.*?)</tr>", rates.group(1), re.S)[0])
+    aps = logs[logs["approach"].notna()]
+    nums = [text_of(x) for x in allrow[1:]]
+    c.check(int(nums[0]) == per_log.ngroups, "logs")
+    c.check(int(nums[2]) == len(aps), "approaches")
+    for shown, col in zip(
+        nums[3:8], ("revocation_required", "missed", "late", "confirmed", "spurious"), strict=True
+    ):
+        n, pct = re.match(r"(\d+) \((\d+) %\)", shown).groups()  # type: ignore[union-attr]
+        k = int(aps[col].fillna(False).astype(bool).sum())
+        c.check(int(n) == k, f"rates {col}")
+        c.check(agrees(pct, 100 * k / max(len(aps), 1)), f"rates {col} %")
+    hz, prev = (int(x) for x in nums[8].split(" / "))
+    c.check(hz == int(aps["recorded_hazard"].fillna(False).astype(bool).sum()), "hazards")
+    c.check(prev == int(aps["hazard_prevented"].fillna(False).astype(bool).sum()), "prevented")
+
+
+def test_every_number_agrees_with_the_artifacts(audited: list[Path]) -> None:
+    c = Counter()
+    for out in audited:
+        logs = pd.read_parquet(out / "logs.parquet")
+        starts = logs.groupby("log_key")["start_ns"].first()
+        for key, start_ns in starts.items():
+            check_report(c, out / str(key), int(start_ns))
+        check_index(c, out)
+    print(f"consistency: {c.n} numbers and words checked, {len(c.bad)} disagree")
+    assert not c.bad, "\n".join(c.bad[:60])
+    assert c.n > 5000, c.n
