@@ -17,6 +17,7 @@ import html
 import json
 import math
 import re
+import shutil
 from collections.abc import Iterable, Iterator, Mapping
 from datetime import UTC, datetime
 from decimal import ROUND_HALF_EVEN, ROUND_HALF_UP, Decimal
@@ -210,9 +211,11 @@ def audited(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
     for name, log in hand_made().items():
         write_mcap(log, logs / f"{name}.mcap")
     outs = []
-    for src, name in ((SAMPLES, "samples"), (logs, "hand")):
+    for sample in ("S3_eco_only", "S6_eco_only"):  # two sample logs with a Rerun recording
+        shutil.copy(SAMPLES / f"{sample}.mcap", logs / f"{sample}.mcap")
+    for src, name, rrd in ((SAMPLES, "samples", ["--no-rrd"]), (logs, "hand", [])):
         out = root / name
-        code = cli.main(["audit", str(src), "-o", str(out), "--no-rrd", "--jobs", "2"])
+        code = cli.main(["audit", str(src), "-o", str(out), *rrd, "--jobs", "2"])
         assert code in (EXIT_OK, EXIT_FINDINGS), code
         outs.append(out)
     return outs
@@ -457,14 +460,46 @@ def check_index(c: Counter, out: Path) -> None:
     c.check(prev == int(aps["hazard_prevented"].fillna(False).astype(bool).sum()), "prevented")
 
 
+def check_rerun(c: Counter, folder: Path, start_ns: int) -> None:
+    """The Rerun text events: one per finding at its onset, with its kind, severity,
+    approach number (from 1) and sentence."""
+    from rerun.chunk import RrdReader
+
+    times: list[int] = []
+    texts: list[str] = []
+    for chunk in RrdReader(folder / "audit.rrd").stream():
+        if chunk.entity_path.lstrip("/") != "audit/findings" or chunk.is_static:
+            continue
+        rb = chunk.to_record_batch()
+        times += rb.column("time").cast("int64").to_pylist()
+        texts += [row[0] for row in rb.column("TextLog:text").to_pylist()]
+    a = json.loads((folder / "audit.json").read_text(encoding="utf-8"))
+    findings = sorted(a["findings"], key=lambda f: f["t_start_ns"])
+    c.check(len(texts) == len(findings), f"{folder.name}: Rerun events")
+    events = sorted(zip(times, texts, strict=True))
+    for (t, text), f in zip(events, findings, strict=False):
+        c.check(t == f["t_start_ns"], f"{folder.name}: Rerun time of {f['kind']}")
+        m = must(re.match(r"(\w+) \((\w+), (whole log|approach (\d+))\): (.*)", text, re.S))
+        c.check(m.group(1) == f["kind"], f"{folder.name}: Rerun kind")
+        c.check(m.group(2) == f["severity"], f"{folder.name}: Rerun severity")
+        number = -1 if m.group(4) is None else int(m.group(4)) - 1
+        c.check(number == f["approach"], f"{folder.name}: Rerun approach of {f['kind']}")
+        c.check(m.group(5) == f["sentence"], f"{folder.name}: Rerun sentence of {f['kind']}")
+
+
 def test_every_number_agrees_with_the_artifacts(audited: list[Path]) -> None:
     c = Counter()
+    rerun_logs = 0
     for out in audited:
         logs = pd.read_parquet(out / "logs.parquet")
         starts = logs.groupby("log_key")["start_ns"].first()
         for key, start_ns in starts.items():
             check_report(c, out / str(key), int(start_ns))
+            if (out / str(key) / "audit.rrd").exists():
+                rerun_logs += 1
+                check_rerun(c, out / str(key), int(start_ns))
         check_index(c, out)
     print(f"consistency: {c.n} numbers and words checked, {len(c.bad)} disagree")
     assert not c.bad, "\n".join(c.bad[:60])
+    assert rerun_logs == 7, rerun_logs
     assert c.n > 5000, c.n
