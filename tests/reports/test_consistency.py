@@ -256,6 +256,16 @@ def check_report(c: Counter, folder: Path, start_ns: int) -> None:
         if f is not None:
             check_finding_sentence(c, f, approaches, cfg, start_ns, where)
 
+    # the misleading-tick counts of the findings add up to the integrity counts
+    for cls, n in a["integrity_ticks"].items():
+        if cls != "evaluated":
+            ticks = sum(
+                f["evidence"].get("ticks", 0)
+                for f in findings
+                if f["kind"] == "bound_violation" and f["evidence"].get("class") == cls
+            )
+            c.check(ticks == n, f"{where}: {cls} ticks {ticks} vs {n}")
+
     # the findings table, row by row against audit.json's findings in order
     rows = re.findall(r'<tr id="finding-\d+">(.*?)</tr>', section(page, "findings"), re.S)
     c.check(len(rows) == len(findings), f"{where}: findings rows")
@@ -415,10 +425,24 @@ def check_index(c: Counter, out: Path) -> None:
         g = per_log.get_group(key.group(1))
         first = g.iloc[0]
         td = cells(row)
-        for title, cell in zip(titles, td, strict=True):
+        opens = re.findall(r"<td([^>]*)>", row)
+        for title, cell, attrs in zip(titles, td, opens, strict=True):
             name = title.split("|")[0]
             v = html.unescape(cell)
             shown = text_of(cell).split(" ")[0]
+            data_v = re.search(r'data-v="([-\d.e]+)"', attrs)
+            if data_v is not None and name not in INDEX_COLUMNS:  # the sort key, full precision
+                column = {"|min τ": "min_tau", "|trigger [s]": "trigger_s"}.get(
+                    "|" + title.split("|")[1]
+                )
+                if column is not None:
+                    sort_keys = [float(x) for x in g[column].dropna()]
+                    c.check(
+                        any(
+                            math.isclose(float(data_v.group(1)), x, rel_tol=1e-5) for x in sort_keys
+                        ),
+                        f"{key}: data-v of {title}",
+                    )
             if name in INDEX_COLUMNS:
                 c.check(int(shown) == int(first[INDEX_COLUMNS[name]]), f"{key}: {name}")
             elif title.endswith("|min τ"):
@@ -431,6 +455,20 @@ def check_index(c: Counter, out: Path) -> None:
             elif title.endswith("|gated clearance [m]") and shown not in ("", "—", "–"):
                 vals = g["gated_clearance_m"].dropna()
                 c.check(any(agrees(shown, float(x)) for x in vals), f"{key}: gated {shown}")
+            elif title.endswith("|recorded hazard"):
+                red = bool(g["recorded_ran_red"].fillna(False).astype(bool).any())
+                words = text_of(cell)
+                c.check(("ran red" in words) == red, f"{key}: ran red {words!r}")
+                gap = re.search(r"gap (\d+\.\d) m", words)
+                hazard = bool(g["recorded_hazard"].fillna(False).astype(bool).any())
+                c.check((gap is not None) == (hazard and not red), f"{key}: gap {words!r}")
+                if gap is not None:
+                    low = float(g["recorded_min_gap_m"].min())
+                    c.check(agrees(gap.group(1), low), f"{key}: gap {words!r} vs {low}")
+            elif title.endswith("|start (UTC)"):
+                when = must(re.match(r"(\S+) (\S+)", text_of(cell)))
+                t = utc_ns(when.group(1), when.group(2))
+                c.check(t == int(first["start_ns"]) // NS * NS, f"{key}: start {when.group(0)}")
             elif title.endswith("|verdict"):
                 c.check(shown == first["verdict"], f"{key}: verdict")
             del v
