@@ -437,18 +437,21 @@ def fuzz_root(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
         yield tmp_path_factory.mktemp("fuzz")
 
 
+@pytest.mark.slow  # integration: the CLI end to end, 1,000 cases
 @CLI_FUZZ
 @given(seed=st.integers(0, 2**64 - 1), audit=_audit)
 def test_cli_on_random_mcap_record_streams(fuzz_root: Path, seed: int, audit: bool) -> None:
     mcap_case(fuzz_root, seed, audit)
 
 
+@pytest.mark.slow  # integration: the CLI end to end, 1,000 cases
 @CLI_FUZZ
 @given(seed=st.integers(0, 2**64 - 1), audit=_audit)
 def test_cli_on_random_csv_folders(fuzz_root: Path, seed: int, audit: bool) -> None:
     csv_case(fuzz_root, seed, audit)
 
 
+@pytest.mark.slow  # integration: the CLI in a subprocess
 def test_cli_fuzz_peak_rss(tmp_path: Path) -> None:
     """Peak RSS of a fresh interpreter running 100 cases of each kind (one in four an
     audit)."""

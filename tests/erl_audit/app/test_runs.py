@@ -29,6 +29,8 @@ from erl_audit.app.pipeline import AuditOptions, process_log
 from erl_audit.simulate import simulate
 from readers.native_mcap import write_mcap
 
+pytestmark = pytest.mark.slow  # integration: the CLI (runs, interrupts, viewer) end to end
+
 ROOT = Path(__file__).resolve().parents[3]
 CLI = "import sys; from erl_audit.app.cli import main; sys.exit(main())"
 SCENARIOS = ("S0", "S1", "S2", "S4", "S5", "S6", "S7", "S8", "S9", "S3")

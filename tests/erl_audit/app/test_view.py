@@ -26,6 +26,8 @@ from erl_audit.simulate import simulate
 from readers.native_mcap import write_mcap
 from reports import rerun_log, viewer
 
+pytestmark = pytest.mark.slow  # integration: the CLI (runs, interrupts, viewer) end to end
+
 ROOT = Path(__file__).resolve().parents[3]
 
 
