@@ -132,13 +132,19 @@ def check_channel(
     if n == 0:
         return out
     drop = np.zeros(n, dtype=bool)
-    # speeds: a required speed drops the row, an optional one becomes "not given"
-    for col, required in (("speed_mps", name == "odometry"), ("lead_speed_mps", True)):
+    # magnitudes: a required column drops the row, an optional one becomes "not given"
+    bounds = (
+        ("speed_mps", f"above {MAX_SPEED_MPS:g} m/s", MAX_SPEED_MPS, "m/s", name == "odometry"),
+        ("lead_speed_mps", f"above {MAX_SPEED_MPS:g} m/s", MAX_SPEED_MPS, "m/s", True),
+        ("accel_mps2", f"beyond ±{MAX_ACCEL_MPS2:g} m/s²", MAX_ACCEL_MPS2, "m/s²", False),
+        ("lead_accel_mps2", f"beyond ±{MAX_ACCEL_MPS2:g} m/s²", MAX_ACCEL_MPS2, "m/s²", False),
+    )
+    for col, beyond, limit, unit, required in bounds:
         if col not in out:
             continue
         v = np.asarray(out[col], dtype=np.float64)
         with np.errstate(invalid="ignore"):
-            bad = np.abs(v) > MAX_SPEED_MPS
+            bad = np.abs(v) > limit
         if bad.any():
             k = int(bad.sum())
             worst = float(np.nanmax(np.abs(v[bad])))
@@ -147,7 +153,7 @@ def check_channel(
             add(
                 "implausible",
                 k,
-                f"{k} {col} sample(s) above {MAX_SPEED_MPS:g} m/s (up to {worst:.1f} m/s): {what}",
+                f"{k} {col} sample(s) {beyond} (up to {worst:.1f} {unit}): {what}",
                 a,
                 b,
                 severity_of(k / n),
@@ -156,26 +162,6 @@ def check_channel(
                 drop |= bad
             else:
                 out[col] = np.where(bad, np.nan, v)
-    for col in ("accel_mps2", "lead_accel_mps2"):
-        if col not in out:
-            continue
-        v = np.asarray(out[col], dtype=np.float64)
-        with np.errstate(invalid="ignore"):
-            bad = np.abs(v) > MAX_ACCEL_MPS2
-        if bad.any():
-            k = int(bad.sum())
-            worst = float(np.nanmax(np.abs(v[bad])))
-            a, b = _span(t, bad)
-            add(
-                "implausible",
-                k,
-                f"{k} {col} sample(s) beyond ±{MAX_ACCEL_MPS2:g} m/s² (up to {worst:.1f} m/s²): "
-                "value(s) ignored",
-                a,
-                b,
-                severity_of(k / n),
-            )
-            out[col] = np.where(bad, np.nan, v)
     # positions: out-of-range WGS84, or a fix thousands of km from the rest
     if "lat_deg" in out and "lon_deg" in out:
         lat = np.asarray(out["lat_deg"], dtype=np.float64)
