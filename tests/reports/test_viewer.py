@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import select
 import signal
 import socket
 import subprocess
@@ -18,6 +17,7 @@ from erl_audit.errors import InputError
 from erl_audit.result import AuditResult
 from reports import rerun_log, viewer
 from tests.reports.test_rerun import _result
+from tests.viewer_process import wait_for_url
 
 pytestmark = pytest.mark.slow
 
@@ -85,13 +85,7 @@ def test_run_view_blocks_until_interrupted_and_stops_the_viewer(
         encoding="utf-8",
     ) as proc:
         try:
-            assert proc.stdout is not None
-            deadline = time.monotonic() + 30
-            line = ""
-            while "http://" not in line and time.monotonic() < deadline:
-                ready, _, _ = select.select([proc.stdout], [], [], 1.0)
-                if ready:
-                    line = proc.stdout.readline()
+            line = wait_for_url(proc, 30)
             assert "http://127.0.0.1:" in line, line
             url = urllib.parse.urlsplit(line.split(": ", 1)[1].strip())
             with urllib.request.urlopen(f"http://127.0.0.1:{url.port}/", timeout=10) as resp:

@@ -5,12 +5,10 @@ from __future__ import annotations
 
 import http.server
 import os
-import select
 import signal
 import subprocess
 import sys
 import threading
-import time
 import urllib.parse
 import urllib.request
 from collections.abc import Iterator
@@ -25,6 +23,7 @@ from erl_audit.errors import InputError, UsageError
 from erl_audit.simulate import simulate
 from readers.native_mcap import write_mcap
 from reports import rerun_log, viewer
+from tests.viewer_process import wait_for_url
 
 pytestmark = pytest.mark.slow  # integration: the CLI (runs, interrupts, viewer) end to end
 
@@ -168,13 +167,7 @@ def test_the_temporary_recording_is_removed_on_exit(tmp_path: Path) -> None:
         text=True,
     ) as proc:
         try:
-            assert proc.stdout is not None
-            deadline = time.monotonic() + 90
-            line = ""
-            while "http://" not in line and time.monotonic() < deadline:
-                ready, _, _ = select.select([proc.stdout], [], [], 1.0)
-                if ready:
-                    line = proc.stdout.readline()
+            line = wait_for_url(proc, 90)
             assert "http://127.0.0.1:" in line, line
             made = list(tmp.glob("erl-audit-view-*/*/audit.rrd"))
             assert len(made) == 1 and viewer._is_rrd(made[0])
