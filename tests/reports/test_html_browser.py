@@ -309,3 +309,40 @@ def test_printed_index_keeps_its_columns_and_a_legible_fail(
         assert r > 120 and g < 60 and b < 60  # red on white, not white on a dropped background
     finally:
         ctx.close()
+
+
+_SPLIT_WORDS_JS = """() => {
+  // a word split over two lines ("verd" / "ict") has more than one client rect
+  const split = [];
+  document.querySelectorAll('table#logs th, table#logs td.n, table#rates th').forEach(cell => {
+    const walker = document.createTreeWalker(cell, NodeFilter.SHOW_TEXT);
+    for (let node = walker.nextNode(); node; node = walker.nextNode()) {
+      const re = /\\S+/g;
+      let m;
+      while ((m = re.exec(node.data)) !== null) {
+        const range = document.createRange();
+        range.setStart(node, m.index);
+        range.setEnd(node, m.index + m[0].length);
+        if (range.getClientRects().length > 1) split.push(m[0]);
+      }
+    }
+  });
+  return split;
+}"""
+
+
+def test_index_on_screen_breaks_no_header_or_number_inside_a_word(
+    browser: Any, sample_reports: list[Path]
+) -> None:
+    index = sample_reports[0].parents[1] / "index.html"
+    ctx = browser.new_context(viewport={"width": 1280, "height": 900}, offline=True)
+    try:
+        page = ctx.new_page()
+        page.goto(index.as_uri(), wait_until="load")
+        assert page.evaluate(_SPLIT_WORDS_JS) == []
+        overflow = page.locator("table#logs").evaluate(
+            "t => t.getBoundingClientRect().right - document.documentElement.clientWidth"
+        )
+        assert overflow <= 0.5
+    finally:
+        ctx.close()
