@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from erl_audit.app import report as report_command
-from erl_audit.app.diff import add_diff_parser, run_diff
+from erl_audit.app.diff.command import add_diff_parser, run_diff
 
 if TYPE_CHECKING:
     from _typeshed import SupportsWrite
