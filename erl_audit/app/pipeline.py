@@ -246,11 +246,12 @@ def process_log(task: Any, opts: AuditOptions) -> LogSummary:
     log = open_log(path, opts.mapping, opts.route)
     result = audit(log, config)
     folder = write_core_outputs(result, task.staging)
-    write_reports(load_result(folder), folder, html=opts.html, rrd=opts.rrd)
+    loaded = load_result(folder)  # the reports and the live viewer render this one load
+    write_reports(loaded, folder, html=opts.html, rrd=opts.rrd)
     if opts.connect:
         from reports.rerun_log import stream_to
 
-        stream_to(load_result(folder), opts.connect)
+        stream_to(loaded, opts.connect)
     write_job_file(
         folder,
         {

@@ -1,0 +1,51 @@
+"""The one-log pipeline (:mod:`erl_audit.app.pipeline`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from erl_audit import artifacts
+from erl_audit.app import pipeline
+from erl_audit.app.fleet import FleetTask
+from tests.conftest import SAMPLES
+
+
+@pytest.mark.parametrize("connect", [None, "rerun+http://127.0.0.1:9/proxy"])
+def test_the_reports_and_the_live_viewer_render_one_load_of_the_artifacts(
+    connect: str | None, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--connect`` streams the result the reports were written from: the artifacts are
+    loaded once, whether a viewer is connected or not."""
+    import reports.rerun_log
+
+    loads: list[Path] = []
+    rendered: list[tuple[str, Any]] = []
+    real_load = artifacts.load_result
+
+    def counting_load(folder: str | Path) -> Any:
+        loads.append(Path(folder))
+        return real_load(folder)
+
+    def fake_write_reports(result: Any, folder: Path, **_: bool) -> None:
+        rendered.append(("reports", result))
+
+    def fake_stream_to(result: Any, url: str) -> None:
+        assert url == connect
+        rendered.append(("viewer", result))
+
+    monkeypatch.setattr(artifacts, "load_result", counting_load)
+    monkeypatch.setattr(pipeline, "write_reports", fake_write_reports)
+    monkeypatch.setattr(reports.rerun_log, "stream_to", fake_stream_to)
+    task = FleetTask(path=SAMPLES / "S3_eco_only.mcap", staging=tmp_path / "staging")
+    opts = pipeline.AuditOptions(
+        paths=(task.path,), out=tmp_path / "out", html=False, rrd=False, connect=connect
+    )
+    pipeline.process_log(task, opts)
+    (folder,) = loads  # one load, of the folder the core outputs were written to
+    assert folder.parent == task.staging and (folder / "audit.json").is_file()
+    want = ["reports", "viewer"] if connect else ["reports"]
+    assert [who for who, _ in rendered] == want
+    assert all(result is rendered[0][1] for _, result in rendered)
