@@ -22,6 +22,7 @@ from erl_audit.result import (
     DriveMetrics,
     Outcome,
     PositionSource,
+    Stop,
 )
 from erl_audit.signals import SignalView
 from erl_audit.timeline import Computed
@@ -118,59 +119,84 @@ def _min_gap(log: DriveLog, t0: int, t1: int, shift: tuple[I64, F64] | None = No
     return float(np.min(gap))
 
 
-def drive_metrics(
-    log: DriveLog,
-    mo: Motion,
-    bar: StopBar | None,
-    view: SignalView,
-    t0: int,
-    t1: int,
+@dataclass(frozen=True)
+class Span:
+    """One approach as its metrics see it: the log, the vehicle's motion, the stop bar and
+    signal view it is audited against, and its interval [t0, t1]."""
+
+    log: DriveLog
+    mo: Motion
+    bar: StopBar | None
+    view: SignalView
+    t0: int
+    t1: int
+
+
+def _metrics(
+    sp: Span,
     config: AuditConfig,
+    trajectory: tuple[F64, F64, F64],
+    x: int | None,
+    *,
+    clearance_m: float | None,
+    rest_s_m: float | None,
+    rest_ns: int | None,
+    stopped: bool,
+    min_gap_m: float | None,
+    stops: tuple[Stop, ...] = (),
 ) -> DriveMetrics:
+    """The metrics of a drive (recorded or counterfactual) from its ``trajectory`` (seconds
+    since t0, speed, acceleration) and its stop-bar crossing ``x``: the energies of the
+    trajectory, the signal phase at the crossing and whether that was a red crossing."""
+    ts, u, a = trajectory
+    x_phase = ev.crossing_phase(sp.view, x)
+    red_x = x if x_phase == "red" else None
+    return DriveMetrics(
+        clearance_m=clearance_m,
+        rest_s_m=rest_s_m,
+        rest_ns=rest_ns,
+        stopped=stopped,
+        energy_traction_kj=traction_energy_j(ts, u, a, config) / 1e3,
+        energy_battery_kj=battery_energy_j(ts, u, a, config) / 1e3,
+        ran_red=red_x is not None,
+        min_gap_m=min_gap_m,
+        red_crossing_ns=red_x,
+        bar_crossing_ns=x,
+        bar_crossing_phase=x_phase,
+        stops=stops,
+    )
+
+
+def drive_metrics(sp: Span, config: AuditConfig) -> DriveMetrics:
     """Metrics of the recorded drive within [t0, t1]."""
+    mo, bar, t0, t1 = sp.mo, sp.bar, sp.t0, sp.t1
     w = _window(mo.t_ns, t0, t1)
     t, u, a = mo.t_ns[w], mo.u_mps[w], mo.a_mps2[w]
-    ts = m.rel_s(t, t0)
-    e_tr = traction_energy_j(ts, u, a, config)
-    e_bat = battery_energy_j(ts, u, a, config)
     at_rest = ev.rest(t, u, config.rest_speed_mps, t1)
     rest_ns = at_rest.t_ns
     rest_s = float(ev.position_at(np.array([rest_ns]), mo.t_pos_ns, mo.s_m)[0])
     rest_s_m = rest_s if np.isfinite(rest_s) else None
-    clearance = None if bar is None or rest_s_m is None else bar.s_m - rest_s_m
     x: int | None = None
     if bar is not None and np.isfinite(mo.s_m).all():
         pw = _window(mo.t_pos_ns, t0, t1)
         x = ev.crossing_ns(mo.t_pos_ns[pw], mo.s_m[pw], bar) if pw.any() else None
-    x_phase = ev.crossing_phase(view, x)
-    red_x = x if x_phase == "red" else None
-    return DriveMetrics(
-        clearance_m=clearance,
+    return _metrics(
+        sp,
+        config,
+        (m.rel_s(t, t0), u, a),
+        x,
+        clearance_m=None if bar is None or rest_s_m is None else bar.s_m - rest_s_m,
         rest_s_m=rest_s_m,
         rest_ns=rest_ns,
         stopped=at_rest.stopped,
-        energy_traction_kj=e_tr / 1e3,
-        energy_battery_kj=e_bat / 1e3,
-        ran_red=red_x is not None,
-        min_gap_m=_min_gap(log, t0, t1),
-        red_crossing_ns=red_x,
-        bar_crossing_ns=x,
-        bar_crossing_phase=x_phase,
+        min_gap_m=_min_gap(sp.log, t0, t1),
         stops=ev.stops(t, u, config.rest_speed_mps, mo.t_pos_ns, mo.s_m),
     )
 
 
-def counterfactual_metrics(
-    log: DriveLog,
-    mo: Motion,
-    bar: StopBar | None,
-    view: SignalView,
-    t0: int,
-    t1: int,
-    t_trig: int,
-    config: AuditConfig,
-) -> DriveMetrics:
+def counterfactual_metrics(sp: Span, t_trig: int, config: AuditConfig) -> DriveMetrics:
     """The recorded motion until t_trig + t_r, then a_fallback to rest."""
+    log, mo, bar, t0, t1 = sp.log, sp.mo, sp.bar, sp.t0, sp.t1
     # brake t_r after the trigger; if the data end first, from the last recorded state
     t_b = min(t_trig + round(config.t_r_s * NS), int(mo.t_ns[-1]), int(mo.t_pos_ns[-1]))
     w = _window(mo.t_ns, t0, t_b)
@@ -183,18 +209,12 @@ def counterfactual_metrics(
     t_all = np.concatenate([ts_drive, ts_stop])
     u_all = np.concatenate([u, stop.u_mps])
     a_all = np.concatenate([a, stop.a_mps2])
-    e_tr = traction_energy_j(t_all, u_all, a_all, config)
-    e_bat = battery_energy_j(t_all, u_all, a_all, config)
-    rest_ns = t_b + round(stop.duration_s * NS)
-    clearance = None if bar is None else bar.s_m - stop.rest_s_m
     x: int | None = None
     if bar is not None and bar.s_m > s_b and stop.rest_s_m > bar.s_m:
         x = int(t_b + round(float(np.interp(bar.s_m, stop.s_m, stop.t_s)) * NS))
     elif bar is not None and s_b >= bar.s_m:
         pw = _window(mo.t_pos_ns, t0, t_b)
         x = ev.crossing_ns(mo.t_pos_ns[pw], mo.s_m[pw], bar) if pw.any() else None
-    x_phase = ev.crossing_phase(view, x)
-    red_x = x if x_phase == "red" else None
     # counterfactual lead gap: the ego is behind its recorded position after t_b
     t_grid = np.concatenate([[t_b], t_b + np.round(stop.t_s * NS).astype(np.int64)[1:]])
     s_cf = np.concatenate([[s_b], stop.s_m[1:]])
@@ -213,18 +233,16 @@ def counterfactual_metrics(
         )
         if after is not None:
             min_gap = after if min_gap is None else min(min_gap, after)
-    return DriveMetrics(
-        clearance_m=clearance,
+    return _metrics(
+        sp,
+        config,
+        (t_all, u_all, a_all),
+        x,
+        clearance_m=None if bar is None else bar.s_m - stop.rest_s_m,
         rest_s_m=stop.rest_s_m if np.isfinite(stop.rest_s_m) else None,  # 2-D: no along-track s
-        rest_ns=rest_ns,
+        rest_ns=t_b + round(stop.duration_s * NS),
         stopped=True,
-        energy_traction_kj=e_tr / 1e3,
-        energy_battery_kj=e_bat / 1e3,
-        ran_red=red_x is not None,
         min_gap_m=min_gap,
-        red_crossing_ns=red_x,
-        bar_crossing_ns=x,
-        bar_crossing_phase=x_phase,
     )
 
 
@@ -284,9 +302,10 @@ def approach_results(log: DriveLog, c: Computed, config: AuditConfig) -> tuple[A
         recorded_rev = _recorded_revocation(
             rec, t_app, None if revocation_ns is None else revocation_ns - tol
         )
-        recorded = drive_metrics(log, mo, bar, app.signal, t_start, t_end, config)
+        span = Span(log, mo, bar, app.signal, t_start, t_end)
+        recorded = drive_metrics(span, config)
         cf = (
-            counterfactual_metrics(log, mo, bar, app.signal, t_start, t_end, revocation_ns, config)
+            counterfactual_metrics(span, revocation_ns, config)
             if revocation_ns is not None
             else None
         )
