@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from erl_audit.app import report as report_command
+from erl_audit.app.arguments import add_out, add_paths
 from erl_audit.app.diff.command import add_diff_parser, run_diff
 
 if TYPE_CHECKING:
@@ -129,23 +130,11 @@ def build_parser() -> argparse.ArgumentParser:
         "  erl-audit audit a.mcap b.mcap --fail-on major -o out\n"
         "  erl-audit audit fleet/ --jobs 2 --engine dask -o out\n",
     )
-    pa.add_argument(
-        "paths",
-        nargs="+",
-        type=Path,
-        metavar="PATH",
-        help="a log file, a CSV log folder, or a folder of logs",
-    )
+    add_paths(pa)
     _add_input(pa)
     _add_monitor(pa)
     go = pa.add_argument_group("output")
-    go.add_argument(
-        "-o",
-        "--out",
-        type=Path,
-        default=Path("audit_out"),
-        help="output folder (default: audit_out)",
-    )
+    add_out(go, "audit_out", "output folder")
     go.add_argument("--no-html", action="store_true", help="do not write report.html")
     go.add_argument("--no-rrd", action="store_true", help="do not write audit.rrd")
     go.add_argument(
@@ -208,11 +197,9 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="examples:\n  erl-audit view audit_out/S3_eco_only/audit.rrd\n  erl-audit view sample_logs/S3_eco_only.mcap\n",
     )
-    pv.add_argument(
-        "path",
-        nargs="+",
-        type=Path,
-        metavar="PATH",
+    add_paths(
+        pv,
+        dest="path",
         help="an .rrd file, a folder of them (an audit output), or a log (audited first)",
     )
     _add_input(pv)
@@ -247,13 +234,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="examples:\n  erl-audit sweep sample_logs --set tau_safe=0.30:0.60:0.05 -o sweep_out\n"
         "  erl-audit sweep sample_logs --set tau_safe=0.4,0.5 --set gate_policy=latch,hysteresis\n",
     )
-    pw.add_argument(
-        "paths",
-        nargs="+",
-        type=Path,
-        metavar="PATH",
-        help="a log file, a CSV log folder, or a folder of logs",
-    )
+    add_paths(pw)
     pw.add_argument(
         "--set",
         action="append",
@@ -266,14 +247,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_input(pw)
     _add_monitor(pw)
-    pw.add_argument(
-        "-o",
-        "--out",
-        type=Path,
-        default=Path("sweep_out"),
-        help="output folder: sweep.parquet, sweep_approaches.parquet, sweep.html "
-        "(default: sweep_out)",
-    )
+    add_out(pw, "sweep_out", "output folder: sweep.parquet, sweep_approaches.parquet, sweep.html")
     _add_execution(pw)
     add_diff_parser(sub)
     report_command.add_parser(sub)

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from erl_audit.app.arguments import add_paths
 from erl_audit.app.exit_codes import EXIT_OK
 from erl_audit.errors import UsageError
 
@@ -31,10 +32,8 @@ def add_parser(sub: Any) -> None:
         epilog="examples:\n  erl-audit report audit_out                 a fleet folder\n"
         "  erl-audit report audit_out/S3_eco_only     one log's folder\n",
     )
-    p.add_argument(
-        "paths",
-        nargs="+",
-        type=Path,
+    add_paths(
+        p,
         metavar="OUT_DIR",
         help="an output folder of `erl-audit audit` (one log's folder, or a fleet folder)",
     )

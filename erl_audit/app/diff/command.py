@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from erl_audit.app.arguments import add_out
 from erl_audit.app.diff.document import diff_document
 from erl_audit.app.diff.overlays import overlays
 from erl_audit.app.diff.result import Diff, diff_sets
@@ -70,13 +71,7 @@ def add_diff_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("old", metavar="OLD_OUT", help="the earlier audit's output folder")
     p.add_argument("new", metavar="NEW_OUT", help="the later audit's output folder")
     g = p.add_argument_group("output")
-    g.add_argument(
-        "-o",
-        "--out",
-        type=Path,
-        default=Path("diff_out"),
-        help="where diff.json, diff.md and diff.html go (default: diff_out)",
-    )
+    add_out(g, "diff_out", "where diff.json, diff.md and diff.html go")
     g.add_argument("--no-html", action="store_true", help="do not write diff.html")
     g.add_argument(
         "--fail-on",
