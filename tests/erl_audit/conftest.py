@@ -69,6 +69,23 @@ def lead_table(
     }
 
 
+def spat_table(
+    t: npt.NDArray[np.int64], phase: str | npt.NDArray[np.str_], **times_ns: Any
+) -> dict[str, Any]:
+    """A SPaT channel of signal group 1 at the times t: ``phase`` one phase for every
+    message or one per message; ``times_ns`` more time columns (``likely_end_ns``,
+    ``max_end_ns``), each one time for every message or one per message."""
+    n = len(t)
+    out: dict[str, Any] = {
+        "t_ns": t,
+        "signal_group": np.ones(n, dtype=np.int64),
+        "phase": np.full(n, phase) if isinstance(phase, str) else phase,
+    }
+    for name, v in times_ns.items():
+        out[name] = np.full(n, v, dtype=np.int64) if np.isscalar(v) else v.astype(np.int64)
+    return out
+
+
 def const(v: float) -> Callable[[npt.NDArray[np.float64]], npt.NDArray[np.float64]]:
     return lambda x: np.full(len(x), v)
 

@@ -9,7 +9,7 @@ import pyarrow.parquet as pq
 from erl_audit.config import AuditConfig
 from erl_audit.engine import audit
 from erl_audit.evidence import evidence_from_table, evidence_table
-from tests.erl_audit.conftest import NS, T0, const, lead_table, make_log, times
+from tests.erl_audit.conftest import NS, T0, const, lead_table, make_log, spat_table, times
 
 
 def _lead_log() -> object:
@@ -46,13 +46,7 @@ def test_audit_json_documents_index_group_and_windows() -> None:
         belief=lambda x: 5.0 * x,
         gnss=const(0.0),
         bar_s_m=80.0,
-        extra={
-            "spat": {
-                "t_ns": times(10.0, 1.0),
-                "signal_group": np.ones(11, dtype=np.int64),
-                "phase": np.array(["green"] * 11),
-            }
-        },
+        extra={"spat": spat_table(times(10.0, 1.0), "green")},
     )
     res = audit(log)
     doc = result_dict(res)

@@ -15,7 +15,7 @@ from erl_audit.config import AuditConfig
 from erl_audit.engine import audit
 from erl_audit.model import DriveLog
 from erl_audit.result import INTEGRITY_CLASSES, Finding
-from tests.erl_audit.conftest import NS, T0, lead_table, make_log, secs, times
+from tests.erl_audit.conftest import NS, T0, lead_table, make_log, secs, spat_table, times
 
 CFG = AuditConfig()
 F64 = npt.NDArray[np.float64]
@@ -80,8 +80,6 @@ def test_a_finding_never_runs_past_the_log() -> None:
 def _red_log(spat_until_s: float) -> DriveLog:
     # 10 m/s from s = 0, the bar (signal group 1) at 50 m: crossing at 5.0 s. SPaT says red
     # once a second from 0 s up to spat_until_s
-    t_spat = times(spat_until_s, 1)
-    n = len(t_spat)
     return make_log(
         duration_s=8,
         speed=10.0,
@@ -90,11 +88,10 @@ def _red_log(spat_until_s: float) -> DriveLog:
         bar_s_m=50.0,
         extra={
             "truth": {"t_ns": times(8, 50), "s_m": 10 * secs(times(8, 50))},
-            "spat": {"t_ns": t_spat, "signal_group": np.ones(n, dtype=np.int64),
-                     "phase": np.full(n, "red")},
+            "spat": spat_table(times(spat_until_s, 1), "red"),
             "control": {"t_ns": times(8, 10), "mode": np.full(81, "eco")},
         },
-    )  # fmt: skip
+    )
 
 
 @pytest.mark.parametrize(("spat_until_s", "fresh"), [(8.0, True), (2.0, False)])

@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
 import pytest
 
 from erl_audit.config import AuditConfig
 from erl_audit.engine import audit
 from erl_audit.model import DriveLog
 from erl_audit.output import SCHEMA_VERSION, audit_json
-from tests.erl_audit.conftest import lead_table, make_log, times
+from tests.erl_audit.conftest import lead_table, make_log, spat_table, times
 
 CFG = AuditConfig()
 
@@ -27,11 +26,7 @@ def _lead_log() -> DriveLog:
         bar_s_m=200.0,
         extra={
             "lead": lead_table(times(10, 1), 80.0, 10.0, 0.0),
-            "spat": {
-                "t_ns": times(10, 1),
-                "signal_group": np.ones(11, dtype=np.int64),
-                "phase": np.full(11, "green"),
-            },
+            "spat": spat_table(times(10, 1), "green"),
         },
     )
 

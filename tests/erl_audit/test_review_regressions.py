@@ -12,7 +12,7 @@ from erl_audit.config import AuditConfig
 from erl_audit.engine import audit
 from erl_audit.model import NO_TIME, DriveLog, LogMeta, Route, StopBar
 from erl_audit.timeline import compute
-from tests.erl_audit.conftest import NS, T0, const, lead_table, make_log, secs, times
+from tests.erl_audit.conftest import NS, T0, const, lead_table, make_log, secs, spat_table, times
 
 CFG = AuditConfig()
 
@@ -112,14 +112,7 @@ def test_a_perfect_log_has_no_bound_violation_from_float_noise() -> None:
 
 
 def _spat(t: Any, phase: str, likely: int = NO_TIME, hi: int = NO_TIME) -> dict[str, Any]:
-    n = len(t)
-    return {
-        "t_ns": t,
-        "signal_group": np.ones(n, dtype=np.int64),
-        "phase": np.full(n, phase),
-        "likely_end_ns": np.full(n, likely, dtype=np.int64),
-        "max_end_ns": np.full(n, hi, dtype=np.int64),
-    }
+    return spat_table(t, phase, likely_end_ns=likely, max_end_ns=hi)
 
 
 def test_a_green_that_must_end_before_the_eta_is_not_green_at_the_eta() -> None:
@@ -227,11 +220,7 @@ def test_clearance_source_judged_on_the_approach_own_interval() -> None:
         return np.minimum(x, 5.0) * 10.0 + 10.0 * xb - 1.25 * xb**2
 
     ts = times(22.0, 10.0, start_s=-3.0)  # SPaT from −3 s to 19 s (the drive: 0–15 s)
-    spat = {
-        "t_ns": ts,
-        "signal_group": np.ones(len(ts), dtype=np.int64),
-        "phase": np.full(len(ts), "red"),
-    }
+    spat = spat_table(ts, "red")
     # the odometry over-reads by 5 %: the dead-reckoned belief comes to rest at 73.5 m
     log = make_log(
         duration_s=15.0,

@@ -12,7 +12,7 @@ import pytest
 from erl_audit.config import AuditConfig
 from erl_audit.model import NO_TIME, Plan
 from erl_audit.timeline import compute
-from tests.erl_audit.conftest import NS, T0, const, lead_table, make_log, secs, times
+from tests.erl_audit.conftest import NS, T0, const, lead_table, make_log, secs, spat_table, times
 
 CFG = AuditConfig()
 
@@ -32,12 +32,7 @@ def spat(
     ph = np.array([phase_of(v) for v in x])
     ends = np.array([end_of(v) for v in x], dtype=np.float64)
     likely = np.where(np.isfinite(ends), T0 + np.round(ends * NS), NO_TIME).astype(np.int64)
-    return {
-        "t_ns": t,
-        "signal_group": np.ones(len(t), dtype=np.int64),
-        "phase": ph,
-        "likely_end_ns": likely,
-    }
+    return spat_table(t, ph, likely_end_ns=likely)
 
 
 def timeline(

@@ -17,7 +17,7 @@ from erl_audit.findings import SEVERITY_TABLE, bound_classes, severity, severity
 from erl_audit.model import NO_TIME, DriveLog, LogMeta, Plan, Route, StopBar
 from erl_audit.result import AUTH_ECO, AUTH_FALLBACK, FINDING_KINDS, Finding
 from erl_audit.timeline import compute
-from tests.erl_audit.conftest import NS, T0, lead_table, make_log, secs, times
+from tests.erl_audit.conftest import NS, T0, lead_table, make_log, secs, spat_table, times
 
 CFG = AuditConfig()
 README = Path(__file__).resolve().parents[2] / "README.md"
@@ -200,12 +200,7 @@ def test_red_extension_crossed_zeroes_all_three_parts_from_the_crossing_tick() -
     # ŝ = 10 t + 0.05 crosses the bar (150 m) at 14.995 s: the tick 15.0 s is past it.
     tp = times(12, 10)
     xp = secs(tp)
-    spat = {
-        "t_ns": tp,
-        "signal_group": np.ones(len(tp), dtype=np.int64),
-        "phase": np.full(len(tp), "red"),
-        "likely_end_ns": np.where(xp < 10, T0 + 15 * NS, T0 + 25 * NS).astype(np.int64),
-    }
+    spat = spat_table(tp, "red", likely_end_ns=np.where(xp < 10, T0 + 15 * NS, T0 + 25 * NS))
     tq = times(30, 10)
     seen = {"t_ns": tq, "phase": np.where(secs(tq) >= 13, "green", "red")}
     log = make_log(
@@ -325,14 +320,7 @@ def _red_crossing(modes: npt.NDArray[np.str_] | None, phase: str = "red") -> Dri
     # ŝ = LiDAR = 10 t + 0.05: crosses the bar (150 m) between the fixes at 14.9 s
     # (149.05 m) and 15.0 s (150.05 m), at 14.9 + 0.95·0.1 = 14.995 s; SPaT 10 Hz, fresh
     tp = times(20, 10)
-    extra: dict[str, Any] = {
-        "spat": {
-            "t_ns": tp,
-            "signal_group": np.ones(len(tp), dtype=np.int64),
-            "phase": np.full(len(tp), phase),
-            "likely_end_ns": np.full(len(tp), T0 + 60 * NS, dtype=np.int64),
-        }
-    }
+    extra: dict[str, Any] = {"spat": spat_table(tp, phase, likely_end_ns=T0 + 60 * NS)}
     if modes is not None:
         extra["control"] = {"t_ns": tp, "mode": modes}
     return make_log(
@@ -408,12 +396,9 @@ def test_unknown_end_red_dates_the_green_by_its_first_message() -> None:
     # plan assuming 15 s the mismatch is 0.4/5 = 0.08
     t = times(29, 1, start_s=0.4)
     x = secs(t)
-    spat = {
-        "t_ns": t,
-        "signal_group": np.ones(len(t), dtype=np.int64),
-        "phase": np.where(x >= 15, "green", "red"),
-        "likely_end_ns": np.where(x >= 15, T0 + 45 * NS, NO_TIME).astype(np.int64),
-    }
+    spat = spat_table(
+        t, np.where(x >= 15, "green", "red"), likely_end_ns=np.where(x >= 15, T0 + 45 * NS, NO_TIME)
+    )
     log = make_log(
         duration_s=30,
         belief=lambda x: 0 * x,

@@ -3,13 +3,25 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
+from mcap.writer import IndexType
 
 from erl_audit.model import NO_TIME, DriveLog, LogMeta, Plan, Route, StopBar
 
 T0_NS = 1_700_000_000_123_456_789
+
+#: options of the mcap library's Writer for a file without a summary (no index, no
+#: statistics, no summary offsets, channels and schemas written once)
+NO_SUMMARY: dict[str, Any] = {
+    "index_types": IndexType.NONE,
+    "repeat_channels": False,
+    "repeat_schemas": False,
+    "use_statistics": False,
+    "use_summary_offsets": False,
+}
 
 
 def _ticks(rng: np.random.Generator, seconds: float, hz: float) -> np.ndarray:

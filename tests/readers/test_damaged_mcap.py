@@ -18,11 +18,12 @@ import pytest
 from mcap.reader import make_reader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk
-from mcap.writer import CompressionType, IndexType, Writer
+from mcap.writer import CompressionType, Writer
 
 from erl_audit.errors import InputError
 from erl_audit.model import DriveLog, QualityIssue
 from readers.native_mcap import read_mcap
+from tests.readers.conftest import NO_SUMMARY
 
 
 @dataclass(frozen=True)
@@ -218,11 +219,7 @@ def test_valid_file_without_summary_is_streamed_silently(tmp_path: Path, good_mc
     plain = rewrite(
         good_mcap,
         tmp_path / "plain.mcap",
-        index_types=IndexType.NONE,
-        repeat_channels=False,
-        repeat_schemas=False,
-        use_statistics=False,
-        use_summary_offsets=False,
+        **NO_SUMMARY,
         chunk_size=8192,
     )
     log = read_mcap(plain)

@@ -30,6 +30,7 @@ from readers._mcap_io import file_fingerprint
 from readers.mcap_reader import read_mcap_log
 from readers.native_mcap import DEFAULT_TOPICS, native_factory, read_mcap
 from readers.plugin import ChannelDecoder, McapChannel
+from tests.readers.conftest import NO_SUMMARY
 
 BLOB_TOPIC = "/lidar/points"
 BLOCKS = 3
@@ -237,11 +238,7 @@ def test_a_file_without_summary_or_with_a_bad_one_is_read_whole(
     plain = write_with_blobs(
         good_mcap,
         tmp_path / "plain.mcap",
-        index_types=IndexType.NONE,
-        repeat_channels=False,
-        repeat_schemas=False,
-        use_statistics=False,
-        use_summary_offsets=False,
+        **NO_SUMMARY,
     )
     data = bytearray(blob_mcap.read_bytes())
     summary_start = int.from_bytes(data[-8 - 29 + 9 : -8 - 29 + 17], "little")

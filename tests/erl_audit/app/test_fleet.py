@@ -238,27 +238,20 @@ def test_rerun_skips_unchanged(fleet_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     args = ["audit", str(src), "-o", str(out), "--no-rrd", "--no-html", "--jobs", "2"]
 
-    def statuses() -> dict[str, str]:
+    def run(*extra: str) -> dict[str, str]:
+        """Audit again (empty.mcap fails every time): the status of each log, by file name."""
+        assert cli.main([*args, *extra]) == exit_codes.EXIT_INCOMPLETE
         df = pd.read_parquet(out / "logs.parquet")
         return dict(zip(df.source_path.map(lambda p: Path(p).name), df.status, strict=True))
 
-    assert cli.main(args) == exit_codes.EXIT_INCOMPLETE
-    assert statuses() == {
-        "a.mcap": "audited",
-        "b.mcap": "audited",
-        "c_csv": "audited",
-        "empty.mcap": "failed",
-    }
+    def each(a: str, b: str, c: str) -> dict[str, str]:
+        return {"a.mcap": a, "b.mcap": b, "c_csv": c, "empty.mcap": "failed"}
+
+    assert run() == each("audited", "audited", "audited")
     first = pd.read_parquet(out / "logs.parquet")
     mtime = (out / "S3_eco_only" / "audit.json").stat().st_mtime_ns
 
-    assert cli.main(args) == exit_codes.EXIT_INCOMPLETE
-    assert statuses() == {
-        "a.mcap": "skipped",
-        "b.mcap": "skipped",
-        "c_csv": "skipped",
-        "empty.mcap": "failed",
-    }
+    assert run() == each("skipped", "skipped", "skipped")
     assert (out / "S3_eco_only" / "audit.json").stat().st_mtime_ns == mtime
     again = pd.read_parquet(out / "logs.parquet")
     drop = list(summary.TIMING_COLUMNS)
@@ -267,29 +260,19 @@ def test_rerun_skips_unchanged(fleet_dir: Path, tmp_path: Path) -> None:
 
     # one log changes (another noise draw): only it is re-audited
     write_mcap(simulate("S7", "erl_gated", seed=7), src / "b.mcap")
-    assert cli.main(args) == exit_codes.EXIT_INCOMPLETE
-    assert statuses() == {
-        "a.mcap": "skipped",
-        "b.mcap": "audited",
-        "c_csv": "skipped",
-        "empty.mcap": "failed",
-    }
+    assert run() == each("skipped", "audited", "skipped")
     # a CSV log folder whose file changes is re-audited too
     odo = src / "c_csv" / "odometry.csv"
     odo.write_text(odo.read_text(encoding="utf-8") + "\n", encoding="utf-8")
-    assert cli.main(args) == exit_codes.EXIT_INCOMPLETE
-    assert statuses()["c_csv"] == "audited"
+    assert run()["c_csv"] == "audited"
     # a changed configuration re-audits everything; so does --force
     cfg = tmp_path / "cfg.toml"
     cfg.write_text("[audit]\ntau_safe = 0.5\n", encoding="utf-8")
-    assert cli.main([*args, "--config", str(cfg)]) == exit_codes.EXIT_INCOMPLETE
-    assert set(statuses().values()) == {"audited", "failed"}
-    assert cli.main([*args, "--config", str(cfg), "--force"]) == exit_codes.EXIT_INCOMPLETE
-    assert set(statuses().values()) == {"audited", "failed"}
+    assert run("--config", str(cfg)) == each("audited", "audited", "audited")
+    assert run("--config", str(cfg), "--force") == each("audited", "audited", "audited")
     # asking for report.html now: not present before, so it is audited again
-    no_html = [a for a in args if a != "--no-html"]
-    assert cli.main([*no_html, "--config", str(cfg)]) == exit_codes.EXIT_INCOMPLETE
-    assert set(statuses().values()) == {"audited", "failed"}
+    args.remove("--no-html")
+    assert run("--config", str(cfg)) == each("audited", "audited", "audited")
     assert (out / "S3_eco_only" / "report.html").is_file()
 
 
