@@ -119,22 +119,26 @@ def test_drivelog_rejections() -> None:
         )
 
 
-def test_config_toml_round_trip_and_errors(tmp_path: Path) -> None:
+def test_config_toml_round_trip(tmp_path: Path) -> None:
     cfg = AuditConfig(tau_safe=0.5, kappa=0.9)
     p = tmp_path / "c.toml"
     p.write_text(cfg.to_toml(), encoding="utf-8")
     assert AuditConfig.from_toml(p) == cfg
-    p.write_text("[audit]\ntau_safe = 1.2\n", encoding="utf-8")
-    with pytest.raises(ConfigError, match=r"'tau_safe' must lie in \(0, 1\), got 1.2"):
-        AuditConfig.from_toml(p)
-    p.write_text("[audit]\ntau_sa = 0.4\n", encoding="utf-8")
-    with pytest.raises(ConfigError, match="'tau_sa' is not a configuration key"):
-        AuditConfig.from_toml(p)
-    p.write_text("[audit]\nkappa = 'x'\n", encoding="utf-8")
-    with pytest.raises(ConfigError, match="must be a float"):
-        AuditConfig.from_toml(p)
-    p.write_text("not toml [", encoding="utf-8")
-    with pytest.raises(ConfigError, match="not valid TOML"):
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("[audit]\ntau_safe = 1.2\n", r"'tau_safe' must lie in \(0, 1\), got 1.2"),
+        ("[audit]\ntau_sa = 0.4\n", "'tau_sa' is not a configuration key"),
+        ("[audit]\nkappa = 'x'\n", "must be a float"),
+        ("not toml [", "not valid TOML"),
+    ],
+)
+def test_bad_config_toml_is_a_config_error(tmp_path: Path, text: str, message: str) -> None:
+    p = tmp_path / "c.toml"
+    p.write_text(text, encoding="utf-8")
+    with pytest.raises(ConfigError, match=message):
         AuditConfig.from_toml(p)
 
 

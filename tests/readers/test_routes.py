@@ -99,17 +99,25 @@ def test_load_route_places_stop_bars_along_the_centerline(tmp_path: Path) -> Non
     )
 
 
-def test_bad_route_files(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (b'{"type": "Polygon", "coordinates": []}', "not GeoJSON"),
+        (b"{", "not valid JSON"),
+        (
+            orjson.dumps({"type": "LineString", "coordinates": [[LAT0, 200.0], [0, 0]]}),
+            "outside WGS84",
+        ),
+    ],
+)
+def test_bad_route_files(tmp_path: Path, content: bytes, message: str) -> None:
     bad = tmp_path / "bad.geojson"
-    bad.write_text('{"type": "Polygon", "coordinates": []}', encoding="utf-8")
-    with pytest.raises(InputError, match="not GeoJSON"):
+    bad.write_bytes(content)
+    with pytest.raises(InputError, match=message):
         routes.load_route(bad)
-    bad.write_text("{", encoding="utf-8")
-    with pytest.raises(InputError, match="not valid JSON"):
-        routes.load_route(bad)
-    bad.write_bytes(orjson.dumps({"type": "LineString", "coordinates": [[LAT0, 200.0], [0, 0]]}))
-    with pytest.raises(InputError, match="outside WGS84"):
-        routes.load_route(bad)
+
+
+def test_a_route_of_stop_bars_only(tmp_path: Path) -> None:
     one_d = tmp_path / "bars.geojson"
     one_d.write_bytes(
         orjson.dumps(
