@@ -17,11 +17,13 @@ and the shown ``number`` beside it.
 
 from __future__ import annotations
 
+import datetime as dt
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from decimal import ROUND_HALF_UP, Context, Decimal
 from typing import Any, Literal
 
+from erl_audit.plausibility import boot_clock
 from erl_audit.result import (
     ApproachResult,
     Attribution,
@@ -83,7 +85,12 @@ def fmt_num(value: float | None, digits: int = 2, against: Iterable[float] = ())
     if math.isinf(value):
         return "∞" if value > 0 else "−∞"
     d = decimals_for(value, against, digits)
-    return repr(float(value)) if d is None else _round(value, d)
+    return _minus(repr(float(value)) if d is None else _round(value, d))
+
+
+def _minus(s: str) -> str:
+    """A negative number with the minus sign U+2212 ("−3.0"), as every shown number has."""
+    return "−" + s[1:] if s.startswith("-") else s
 
 
 def fmt_threshold(threshold: float, value: float | None = None, digits: int = 2) -> str:
@@ -92,9 +99,9 @@ def fmt_threshold(threshold: float, value: float | None = None, digits: int = 2)
     if math.isinf(threshold) or math.isnan(threshold):
         return fmt_num(threshold)
     if value is None or not math.isfinite(value):
-        return _trim(_round(threshold, max(digits, 0)))
+        return _minus(_trim(_round(threshold, max(digits, 0))))
     d = decimals_for(value, [threshold], digits)
-    return repr(float(threshold)) if d is None else _trim(_round(threshold, d))
+    return _minus(repr(float(threshold)) if d is None else _trim(_round(threshold, d)))
 
 
 def fmt_pair(value: float, threshold: float, digits: int = 2) -> tuple[str, str]:
@@ -145,6 +152,45 @@ def fmt_span(t0_ns: int, t1_ns: int, start_ns: int, digits: int = 1) -> str:
     return f"{fmt_num(a, digits, [b])}–{fmt_num(b, digits, [a])} s"
 
 
+def fmt_utc(t_ns: int, short: bool = False, suffix: str = " UTC") -> str:
+    """An absolute time: "2024-06-01 12:00:12.300 UTC" (``short``: "12:00:12.300 UTC"); a
+    boot-clock time (no wall time in the log) is "boot clock +12.300 s", never a 1970 date."""
+    if boot_clock(t_ns):
+        return f"{'boot' if short else 'boot clock'} +{fmt_num(t_ns / NS, 3)} s"
+    t = dt.datetime.fromtimestamp(t_ns // NS, tz=dt.UTC)
+    ms = (t_ns % NS) // 1_000_000
+    return t.strftime("%H:%M:%S" if short else "%Y-%m-%d %H:%M:%S") + f".{ms:03d}{suffix}"
+
+
+def _wall(t_ns: int, after: str = "") -> str:
+    """ " (2024-06-01 12:00:12.300 UTC)" beside a log time; nothing on a boot clock (the log
+    time already says it all)."""
+    return "" if boot_clock(t_ns) else f" ({fmt_utc(t_ns)}{after})"
+
+
+def fmt_value(v: object) -> str:
+    """An evidence value for a person: a number to three significant digits (never in
+    exponent form), anything else as it is."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return str(v)
+    if isinstance(v, int):
+        return _minus(str(v))
+    if not math.isfinite(v) or v == 0:
+        return fmt_num(v, 0)
+    d = min(max(2 - math.floor(math.log10(abs(v))), 0), MAX_DECIMALS)
+    return _minus(_trim(_round(v, d)))
+
+
+def fmt_exact(v: object) -> str:
+    """A configuration or manifest value as it is (a float in its shortest exact decimal
+    form, never rounded: the manifest is for reproducing the audit)."""
+    if isinstance(v, bool) or not isinstance(v, float):
+        return str(v)
+    if not math.isfinite(v):
+        return fmt_num(v)
+    return _minus(_trim(f"{Decimal(repr(v)):f}"))
+
+
 def compare(value: float, threshold: float, relation: Relation, digits: int = 2) -> str:
     """ "0.4497 < 0.45": a value, its relation and a threshold, the shown numbers agreeing."""
     v, t = fmt_pair(value, threshold, digits)
@@ -192,6 +238,13 @@ def signal_words(choice: SignalChoice) -> str:
     if choice.group is None or choice.chosen_by == "no_spat":
         return f"no signal audited ({how})"
     return f"signal group {choice.group} ({how})"
+
+
+def audited_signal_words(choice: SignalChoice) -> str:
+    """ "the audited signal is signal group 3 (the stop bar's signal group)", or "no signal
+    audited (no SPaT channel)"."""
+    words = signal_words(choice)
+    return words if words.startswith("no signal") else f"the audited signal is {words}"
 
 
 # --------------------------------------------------------------------------- attribution
@@ -277,7 +330,7 @@ def attribution_sentence(att: Attribution) -> str:
     c: Component = att.component
     head = f"{COMPONENT_WORDS[c]} ({SOURCE_WORDS[att.source]}: {attribution_detail(att)})"
     if not att.shares_before or not att.parts_m:
-        return f"{head}; {fmt_pct(att.shares[c])} of r̄"
+        return f"{head}, {fmt_pct(att.shares[c])} of r̄ at the onset"
     w = fmt_num(att.window_s, 0, [])
     p0, p1 = att.parts_before_m[c], att.parts_m[c]
     s0, s1 = att.shares_before[c], att.shares[c]
@@ -346,6 +399,14 @@ def recorded_outcome_words(
     if min_gap_m is not None and math.isfinite(min_gap_m):
         bits.append(f"min gap {fmt_num(min_gap_m, 1)} m")
     return "recorded: " + ", ".join(bits)
+
+
+def recorded_hazard_words(ran_red: bool, hazard: bool, min_gap_m: float | None) -> str:
+    """The fleet index's recorded-hazard cell: "ran red", or the gap below g_min ("gap
+    2.4 m"), or nothing."""
+    if ran_red:
+        return "ran red"
+    return f"gap {fmt_num(min_gap_m, 1)} m" if hazard and min_gap_m is not None else ""
 
 
 def fleet_outcome_tooltip(row: Mapping[str, Any]) -> str:
@@ -591,24 +652,51 @@ def configuration_sentence(kappa: float, ln_1_over_tau_safe: float) -> str:
 
 
 def verdict_line(verdict: str, findings: Sequence[Finding]) -> str:
-    """The verdict box's sentence, naming what decided it: "FAIL: 2 critical findings
-    (missed_revocation, recorded_hazard)"; PASS says nothing above minor was found."""
+    """The verdict box's sentence beside the verdict word, naming what decided it: "2 critical
+    findings (missed_revocation, recorded_hazard)." for FAIL; PASS says nothing above minor
+    was found."""
     if verdict == "PASS":
-        return "PASS: no major or critical finding."
+        return "No major or critical finding."
     sev = "critical" if verdict == "FAIL" else "major"
     hits = [f for f in findings if f.severity == sev]
     kinds = ", ".join(dict.fromkeys(f.kind for f in hits))
     n = len(hits)
-    return f"{verdict}: {n} {sev} finding{'s' if n != 1 else ''} ({kinds})."
+    return f"{n} {sev} finding{'s' if n != 1 else ''} ({kinds})."
 
 
 def finding_event_text(f: Finding) -> str:
-    """A finding as a Rerun text event: "[critical] missed_revocation (approach 1): …"."""
-    return f"[{f.severity}] {f.kind} ({approach_label(f.approach)}): {f.sentence}"
+    """A finding as a Rerun text event: "missed_revocation (critical, approach 1): …"."""
+    return f"{f.kind} ({f.severity}, {approach_label(f.approach)}): {f.sentence}"
+
+
+OUTCOME_WORDS: dict[str, str] = {
+    "confirmed": "confirmed revocation",
+    "missed": "missed revocation",
+    "late": "late revocation",
+    "required": "revocation required (no control channel to compare with)",
+    "none": "no revocation needed",
+}
+
+
+def evidence_words(f: Finding) -> str:
+    """A finding's evidence as one line: "tau = 0.44; tau_safe = 0.45; driven by semantic /
+    timing_mismatch (positional 10 %, semantic 87 %, interaction 3 %)"."""
+    bits = [f"{k} = {fmt_value(v)}" for k, v in f.evidence.items()]
+    if f.attribution is not None:
+        a = f.attribution
+        shown = [s for s in a.shares.values() if math.isfinite(s)]
+        shares = ", ".join(
+            f"{k} {fmt_pct(v, 0, [o for o in shown if o != v])}"
+            for k, v in a.shares.items()
+            if math.isfinite(v)
+        )
+        bits.append(f"driven by {a.component} / {a.source} ({shares})")
+    return "; ".join(bits)
 
 
 def approach_heading(ap: ApproachResult) -> str:
-    """ "Approach 1 — stop bar at 250.0 m, signal group 3 (the stop bar's signal group)"."""
+    """ "Approach 1 — stop bar at 250.0 m, signal group 3" (how the group was chosen is the
+    narrative's first sentence)."""
     bar = ap.stop_bar
     if bar is None:
         return f"Approach {ap.number} — no stop bar"
@@ -622,7 +710,8 @@ def approach_heading(ap: ApproachResult) -> str:
         if name
         else f"stop bar at {fmt_num(bar.s_m, 1)} m"
     ]
-    bits.append(signal_words(ap.signal))
+    if ap.signal.group is not None and ap.signal.chosen_by != "no_spat":
+        bits.append(f"signal group {ap.signal.group}")
     return f"Approach {ap.number} — " + ", ".join(bits)
 
 
@@ -667,7 +756,7 @@ def what_happened(
         t = fmt_threshold(tau_safe)
     out = (
         f"What happened: trust τ fell below τ_safe = {t} at {fmt_time(ap.revocation_ns, start_ns)}"
-        f"{where}{tau_words}, so the ERL gate revokes eco authority there"
+        f"{_wall(ap.revocation_ns)}{where}{tau_words}, so the ERL gate revokes eco authority there"
     )
     if ap.trigger_ns is None:
         out += (
@@ -795,7 +884,9 @@ def approach_narrative(
     rf = revocation_finding(ap.index, findings)
     parts = [
         f"From {fmt_time(ap.t_start_ns, start_ns)} to {fmt_time(ap.t_end_ns, start_ns)} after "
-        "the log start; the audited signal: " + signal_words(ap.signal) + ".",
+        f"the log start{_wall(ap.t_start_ns, ' onwards')}; "
+        + audited_signal_words(ap.signal)
+        + ".",
         what_happened(ap, rf, tau_safe, start_ns),
         why_words(rf) if ap.revocation_ns is not None else "",
         what_it_did(ap, g_min_m, tolerance_s, start_ns),

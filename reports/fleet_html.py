@@ -21,8 +21,8 @@ from urllib.parse import quote
 import numpy as np
 from markupsafe import Markup
 
+from erl_audit import wording as wd
 from erl_audit.config import AuditConfig
-from erl_audit.plausibility import boot_clock
 from erl_audit.result import FINDING_KINDS
 from erl_audit.summary import (
     FLEET_SCHEMA_VERSION,
@@ -55,20 +55,11 @@ KIND_ABBREV: dict[str, str] = {
 def _fmt(v: float | None, digits: int = 1, na: str = "—") -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return na
-    return f"{v:.{digits}f}"
+    return wd.fmt_num(v, digits)
 
 
 def _pct(n: int, d: int) -> str:
-    return "—" if d == 0 else f"{100.0 * n / d:.0f} %"
-
-
-def _utc(t_ns: int | None) -> str:
-    if t_ns is None:
-        return "—"
-    if boot_clock(t_ns):  # no wall time: never a 1970 date
-        return f"boot clock +{t_ns / 1e9:.3f} s"
-    dt = _dt.datetime.fromtimestamp(t_ns / 1e9, tz=_dt.UTC)
-    return dt.strftime("%Y-%m-%d %H:%M:%S")
+    return "—" if d == 0 else wd.fmt_pct(n / d)
 
 
 def _href(key: str, name: str) -> str:
@@ -126,24 +117,29 @@ def _log_row(r: LogSummary, kinds: Sequence[str]) -> dict[str, Any]:
             if fname in r.outputs:
                 links.append((_href(r.key, fname), label))
     main = "report.html" if "report.html" in r.outputs else "audit.json"
-    recorded = []
-    if r.recorded_ran_red:
-        recorded.append("ran red")
-    if r.recorded_hazard and not r.recorded_ran_red and r.recorded_min_gap_m is not None:
-        recorded.append(f"gap {r.recorded_min_gap_m:.1f} m")
+    outcome = {
+        "recorded_clearance_m": r.recorded_clearance_m,
+        "recorded_ran_red": r.recorded_ran_red,
+        "recorded_min_gap_m": r.recorded_min_gap_m,
+        "gated_from": r.gated_from,
+        "gated_clearance_m": r.clearance_m,
+    }
     return {
         "r": r,
         "vrank": VERDICT_ORDER.get(r.verdict, 9),
         "name": Path(r.path).name,
         "href": _href(r.key, main),
-        "start": _utc(r.start_ns),
+        "start": "—" if r.start_ns is None else wd.fmt_utc(r.start_ns, suffix=""),
         "start_v": "" if r.start_ns is None else str(r.start_ns),
         "counts": [r.count(k) for k in kinds],
         "min_tau": _num(r.min_tau, 2),
         "trigger": _num(r.trigger_s, 1),
         "clearance": _num(r.clearance_m, 1),
         "rec_clearance": _num(r.recorded_clearance_m, 1),
-        "recorded": ", ".join(recorded),
+        "recorded": wd.recorded_hazard_words(
+            r.recorded_ran_red, r.recorded_hazard, r.recorded_min_gap_m
+        ),
+        "tooltip": "" if r.error else wd.fleet_outcome_tooltip(outcome),
         "status": {"skipped": "unchanged", "audited": "", "failed": ""}.get(r.status, r.status),
         "links": links,
     }
@@ -264,7 +260,9 @@ def _sweep_lines(summary: Sequence[Mapping[str, Any]], key: str, base_value: flo
     for name, label, style in _SERIES:
         ax.line(x, ys[name], style, label=label)
         ax.dots(x, ys[name], fill=style.stroke, r=2.4)
-    ax.vline(base_value, Style("#555555", 1.0, "3 3"), text=f"configured {base_value:g}")
+    ax.vline(
+        base_value, Style("#555555", 1.0, "3 3"), text=f"configured {wd.fmt_exact(base_value)}"
+    )
     return ax.render(aria_label=f"revocations, missed, spurious and prevented hazards over {key}")
 
 
@@ -305,9 +303,7 @@ def _sweep_scatter(summary: Sequence[Mapping[str, Any]], keys: Sequence[str]) ->
         svg_id="tradeoff",
     )
     for s in summary:
-        label = ", ".join(
-            f"{k}={s[k]:g}" if not isinstance(s[k], str) else f"{k}={s[k]}" for k in keys
-        )
+        label = ", ".join(f"{k}={wd.fmt_exact(s[k])}" for k in keys)
         ax.marker(
             float(s["missed"] + s["late"]),
             float(s["spurious"]),
@@ -318,10 +314,6 @@ def _sweep_scatter(summary: Sequence[Mapping[str, Any]], keys: Sequence[str]) ->
             text=f"#{s['point']}",
         )
     return ax.render(aria_label="missed against spurious revocations per grid point")
-
-
-def _g(v: Any) -> str:
-    return v if isinstance(v, str) else f"{v:g}"
 
 
 def render_sweep(
@@ -345,12 +337,12 @@ def render_sweep(
         ]
     elif summary:
         figures = [Markup(_sweep_scatter(summary, keys))]
-    grid = [(k, [_g(v) for v in dict.fromkeys(p[k] for p in points)]) for k in keys]
+    grid = [(k, [wd.fmt_exact(v) for v in dict.fromkeys(p[k] for p in points)]) for k in keys]
     table = [
         {
             "best": bool(best) and s["point"] == best[0],
             "s": s,
-            "cells": [_g(s[k]) for k in keys],
+            "cells": [wd.fmt_exact(s[k]) for k in keys],
             "energy": _fmt(s["energy_delta_kj"]),
             "trigger": _fmt(s["mean_trigger_s"]),
         }

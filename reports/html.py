@@ -18,13 +18,14 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
+from erl_audit import wording as wd
 from erl_audit.result import (
     SEVERITY_RANK,
     AuditResult,
 )
 from reports.figures import report_figures
 from reports.figures.common import SEVERITY_COLORS
-from reports.format import _Clock, _fmtv, _utc
+from reports.format import _Clock
 from reports.narrative import _finding_rows, _narrative
 from reports.page import render_page
 
@@ -38,16 +39,16 @@ def _flat(prefix: str, v: object, out: list[tuple[str, str]], depth: int = 0) ->
     elif (
         isinstance(v, list | tuple) and len(v) <= 12 and all(not isinstance(x, Mapping) for x in v)
     ):
-        out.append((prefix, ", ".join(_fmtv(x) for x in v)))
+        out.append((prefix, ", ".join(wd.fmt_exact(x) for x in v)))
     else:
-        out.append((prefix, _fmtv(v) if not isinstance(v, str) else v))
+        out.append((prefix, wd.fmt_exact(v) if not isinstance(v, str) else v))
 
 
 def _manifest_rows(
     result: AuditResult,
 ) -> tuple[list[tuple[str, str]], list[tuple[str, str]], list[tuple[str, str]]]:
     man = dict(result.manifest)
-    cfg_rows = [(k, _fmtv(v)) for k, v in result.config.to_dict().items()]
+    cfg_rows = [(k, wd.fmt_exact(v)) for k, v in result.config.to_dict().items()]
     cmap = man.pop("channel_map", None)
     if not isinstance(cmap, Mapping):
         cmap = result.evidence.channel_map
@@ -65,8 +66,7 @@ def render_report(result: AuditResult) -> str:
     rows = _finding_rows(result)
     empty = len(result.timeline) == 0
     figures = [] if empty else report_figures(result, rows)
-    fid = {i: r.id for i, r in enumerate(rows)}
-    narratives = [_narrative(result, ap, fid) for ap in result.approaches] if not empty else []
+    narratives = [_narrative(result, ap) for ap in result.approaches] if not empty else []
     sev_counts = {s: 0 for s in ("critical", "major", "minor", "info")}
     for f in result.findings:
         sev_counts[f.severity] = sev_counts.get(f.severity, 0) + 1
@@ -78,8 +78,8 @@ def render_report(result: AuditResult) -> str:
             str(q.count),
             q.severity,
             q.detail,
-            "" if q.t_start_ns is None else f"{clock.s(q.t_start_ns):.1f}",
-            "" if q.t_end_ns is None else f"{clock.s(q.t_end_ns):.1f}",
+            "" if q.t_start_ns is None else wd.fmt_num(clock.s(q.t_start_ns), 1),
+            "" if q.t_end_ns is None else wd.fmt_num(clock.s(q.t_end_ns), 1),
         )
         for q in meta.quality
     ]
@@ -91,21 +91,18 @@ def render_report(result: AuditResult) -> str:
         ("scenario / variant", " / ".join(x for x in (meta.scenario, meta.variant) if x) or "—"),
         ("source", meta.source_path or "—"),
         ("input sha256", meta.source_sha256 or "—"),
-        ("log start", _utc(meta.start_ns)),
+        ("log start", wd.fmt_utc(meta.start_ns)),
         (
             "duration",
-            f"{duration:.1f} s ({len(result.timeline)} audit ticks of {result.config.dt_s:g} s)",
+            f"{wd.fmt_num(duration, 1)} s ({len(result.timeline)} audit ticks of "
+            f"{wd.fmt_exact(result.config.dt_s)} s)",
         ),
         ("position frame", "1-D along-track" if meta.frame == "1d" else "2-D local ENU"),
         ("channels", ", ".join(f"{k} ({v})" for k, v in meta.channel_rows.items())),
     ]
     worst = [f for f in result.findings if SEVERITY_RANK[f.severity] >= SEVERITY_RANK["major"]]
     worst.sort(key=lambda f: (-SEVERITY_RANK[f.severity], f.t_start_ns))
-    verdict_line = {
-        "PASS": "No major or critical finding.",
-        "REVIEW": "At least one major finding needs review.",
-        "FAIL": "At least one critical finding.",
-    }[result.verdict]
+    verdict_line = wd.verdict_line(result.verdict, result.findings)
     # the template says once, in its own paragraph, that semantic monitoring was unavailable
     notes = [
         x

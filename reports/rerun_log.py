@@ -90,6 +90,7 @@ from erl_audit.errors import UsageError
 from erl_audit.model import PHASES, Table
 from erl_audit.plausibility import boot_clock
 from erl_audit.result import AuditResult
+from erl_audit.wording import finding_event_text
 
 __all__ = [
     "APPLICATION_ID",
@@ -362,8 +363,7 @@ def _log_findings(rec: rr.RecordingStream, result: AuditResult) -> None:
     levels = []
     for i in order:
         f = findings[i]
-        where = "whole log" if f.approach < 0 else f"approach {f.approach + 1}"
-        texts.append(f"{f.kind} ({f.severity}, {where}): {f.sentence}")
+        texts.append(finding_event_text(f))
         levels.append(LEVEL_OF_SEVERITY.get(f.severity, "INFO"))
     rec.send_columns(
         "audit/findings",

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from erl_audit.wording import fmt_num
+
 F64 = npt.NDArray[np.float64]
 BoolA = npt.NDArray[np.bool_]
 
@@ -182,9 +184,9 @@ def tick_decimals(ticks: Sequence[float]) -> int:
 
 
 def tick_label(v: float, ticks: Sequence[float]) -> str:
-    """``v`` with the decimals of :func:`tick_decimals` over all the axis' ticks."""
-    s = f"{v:.{tick_decimals(ticks)}f}"
-    return s[1:] if s.startswith("-") and float(s) == 0 else s
+    """``v`` with the decimals of :func:`tick_decimals` over all the axis' ticks, through the
+    wording engine's formatter (so a tick reads like every other number: "−5", never "-0")."""
+    return fmt_num(v, tick_decimals(ticks))
 
 
 def finite_range(

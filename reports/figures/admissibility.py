@@ -13,6 +13,7 @@ from erl_audit.result import (
     ApproachResult,
     AuditResult,
 )
+from erl_audit.wording import fmt_exact, fmt_num
 from reports import svg
 from reports.figures.common import S_STOPBAR, _Figure
 from reports.format import _Clock, _col, _tick_at
@@ -72,7 +73,9 @@ def _fig_admissibility(result: AuditResult, ap: ApproachResult) -> _Figure | Non
     ax.colored_line(d[ok], u[ok], tau[ok], bins, colors, width=3.0)
     for i, c in enumerate(colors):
         lo, hi = bins[i], min(bins[i + 1], 1.0)
-        ax.legend.append(LegendItem(f"τ {lo:.2f}–{hi:.2f}", "line", Style(c, 4.0)))
+        ax.legend.append(
+            LegendItem(f"τ {fmt_num(lo, 2, [hi])}–{fmt_num(hi, 2, [lo])}", "line", Style(c, 4.0))
+        )
     rev, rec_rev = ap.revocation_ns, ap.recorded_revocation_ns
     close = rev is not None and rec_rev is not None and abs(rev - rec_rev) <= 1e9
     marks: list[tuple[int | None, str, str, bool]] = [
@@ -100,7 +103,7 @@ def _fig_admissibility(result: AuditResult, ap: ApproachResult) -> _Figure | Non
         "(by the belief ŝ). Green: states from which the fallback (t_r = {} s, then {} m/s²) stops "
         "before the bar, bounded by the stopping-distance envelope. The trajectory is coloured by trust τ "
         "(dark = low, light = high)."
-    ).format(f"{t_r:g}", f"{cfg.a_fallback_mps2:g}")
+    ).format(fmt_exact(t_r), fmt_exact(cfg.a_fallback_mps2))
     return _Figure(
         f"fig-adm-{ap.index + 1}",
         f"Admissibility, approach {ap.index + 1}",

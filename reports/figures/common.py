@@ -17,8 +17,9 @@ from erl_audit.result import (
     AUTH_FALLBACK,
     AuditResult,
 )
+from erl_audit.wording import fmt_utc
 from reports import svg
-from reports.format import F64, _Clock, _utc
+from reports.format import F64, _Clock
 from reports.narrative import _FindingRow
 from reports.svg import Axes, Style
 
@@ -108,8 +109,8 @@ def _time_axes(
         x_domain=(0.0, max(t_end, 1e-3)),
         y_domain=y_domain,
         title=title,
-        x_label=f"time since the log start [s] (t = 0 at {_utc(result.start_ns)})",
-        x_title=f"log start {_utc(result.start_ns)}",
+        x_label=f"time since the log start [s] (t = 0 at {fmt_utc(result.start_ns)})",
+        x_title=f"log start {fmt_utc(result.start_ns)}",
         y_label=y_label,
         svg_id=svg_id,
         height=height + extra_top,

@@ -14,9 +14,10 @@ from erl_audit.result import (
     AUTH_MANUAL,
     AuditResult,
 )
+from erl_audit.wording import fmt_exact, fmt_utc
 from reports import svg
 from reports.figures.common import _Figure, _finding_strips, _strip_rows_needed
-from reports.format import _Clock, _col, _utc
+from reports.format import _Clock, _col
 from reports.narrative import _FindingRow
 from reports.svg import Axes, Style
 
@@ -75,7 +76,7 @@ def _fig_availability(result: AuditResult, rows: Sequence[_FindingRow]) -> _Figu
         x_domain=(0.0, max(t_end, 1e-3)),
         y_domain=(nl, 0.0),
         title="Sensor availability and authority lanes",
-        x_label=f"time since the log start [s] (t = 0 at {_utc(result.start_ns)})",
+        x_label=f"time since the log start [s] (t = 0 at {fmt_utc(result.start_ns)})",
         svg_id="fig-availability",
         height=44 + 52 + lane_h * nl + 15 * strip_rows,
         margin=(44 + 15 * strip_rows, 20, 52, 170),
@@ -114,5 +115,5 @@ def _fig_availability(result: AuditResult, rows: Sequence[_FindingRow]) -> _Figu
         "was fresh enough to give an innovation; SPaT where its latest message was at most {} s old; "
         "the lead while tracked; the recorded control mode and the recomputed ERL authority (solid: eco, "
         "hatched: fallback). Strips on top: data-quality findings."
-    ).format(f"{cfg.stale_after_s:g}")
+    ).format(fmt_exact(cfg.stale_after_s))
     return _Figure("fig-availability", "Availability", cap, Markup(ax.render()))

@@ -11,6 +11,7 @@ from erl_audit.model import StopBar
 from erl_audit.result import (
     AuditResult,
 )
+from erl_audit.wording import fmt_exact, fmt_num
 from reports import svg
 from reports.figures.common import (
     S_BELIEF,
@@ -79,7 +80,7 @@ def _fig_positions(result: AuditResult) -> _Figure | None:
 def _bar_label(b: StopBar) -> str:
     name = b.name.strip()
     generic = name.lower() in ("", "stop bar", "stopbar", "stop_bar")
-    return f"stop bar {b.s_m:.0f} m" + ("" if generic else f" ({name})")
+    return f"stop bar {fmt_num(b.s_m, 1)} m" + ("" if generic else f" ({name})")
 
 
 def _positions_caption(gnss: bool, lidar: bool, truth: bool, one_d: bool) -> str:
@@ -223,7 +224,7 @@ def _fig_gap(result: AuditResult) -> _Figure | None:
         opacity=0.12,
         label="closer than g_min",
     )
-    ax.hline(g_min, S_TAU_SAFE, label="g_min", text=f"g_min = {g_min:g} m")
+    ax.hline(g_min, S_TAU_SAFE, label="g_min", text=f"g_min = {fmt_exact(g_min)} m")
     ax.line(*svg.break_gaps(t, gap, _gap_step(t)), S_LEAD, label="gap to the lead")
     for ap in result.approaches:
         m = ap.recorded.min_gap_m
@@ -236,13 +237,13 @@ def _fig_gap(result: AuditResult) -> _Figure | None:
             float(gap[k]),
             shape="circle",
             size=4,
-            title=f"minimum gap, approach {ap.index + 1}: {m:.1f} m at {clock.both(int(lead.t_ns[k]))}",
-            text=f"minimum {m:.1f} m",
+            title=f"minimum gap, approach {ap.index + 1}: {fmt_num(m, 1, [g_min])} m at {clock.both(int(lead.t_ns[k]))}",
+            text=f"minimum {fmt_num(m, 1, [g_min])} m",
         )
     cap = Markup(
         "The recorded gap to the lead vehicle (pink dash-dot) against the minimum gap g_min = {} m "
         "(red dashes; the shaded band is closer than g_min). The dot marks each approach's "
         "minimum gap, the value in the metric table. Grey bands: authority revoked by the "
         "recomputed gate."
-    ).format(f"{g_min:g}")
+    ).format(fmt_exact(g_min))
     return _Figure("fig-gap", "Gap to the lead", cap, Markup(ax.render()))

@@ -15,6 +15,7 @@ from erl_audit.result import (
     AUTH_MANUAL,
     AuditResult,
 )
+from erl_audit.wording import fmt_exact, fmt_num
 from reports import svg
 from reports.figures.common import (
     S_TAU,
@@ -72,7 +73,9 @@ def _fig_residuals(result: AuditResult) -> _Figure:
         labels=["positional r̄_pos", "semantic r̄_sem", "interaction r̄_int"],
         patterns=["pos", "sem", "int"],
     )
-    ax.hline(thr, S_TAU_SAFE, label="τ = τ_safe level", text=f"σ_r·ln(1/τ_safe) = {thr:.1f} m")
+    ax.hline(
+        thr, S_TAU_SAFE, label="τ = τ_safe level", text=f"σ_r·ln(1/τ_safe) = {fmt_num(thr, 1)} m"
+    )
     cap = Markup(
         "The EMA-smoothed residual r̄ split into its shares (they add up to r̄ because the EMA is "
         "linear): positional (blue, solid), semantic (orange, hatched), interaction (green, dotted). "
@@ -121,7 +124,7 @@ def _fig_trust(result: AuditResult, rows: Sequence[_FindingRow]) -> _Figure:
         label="recorded manual",
     )
     ax.line(*svg.break_gaps(t, np.clip(tau_adm, 0, 1.2), 1.0), S_TAU_ADM, label="τ_adm (Theorem 1)")
-    ax.hline(cfg.tau_safe, S_TAU_SAFE, label="τ_safe", text=f"τ_safe = {cfg.tau_safe:g}")
+    ax.hline(cfg.tau_safe, S_TAU_SAFE, label="τ_safe", text=f"τ_safe = {fmt_exact(cfg.tau_safe)}")
     ax.line(*svg.break_gaps(t, tau, 1.0), S_TAU, label="trust τ")
     for ap in result.approaches:
         if ap.revocation_ns is not None:
@@ -185,7 +188,9 @@ def _fig_error_bound(result: AuditResult) -> _Figure | None:
         opacity=0.55,
         label="error above the bound (misleading)",
     )
-    ax.hline(al, S_TAU_SAFE, label="alert limit AL", text=f"AL = σ_r·ln(1/τ_safe) = {al:.1f} m")
+    ax.hline(
+        al, S_TAU_SAFE, label="alert limit AL", text=f"AL = σ_r·ln(1/τ_safe) = {fmt_num(al, 1)} m"
+    )
     ax.line(
         *svg.break_gaps(t, np.minimum(pl, top * 10), 1.0),
         Style("#000000", 1.6, "6 3"),
@@ -198,7 +203,7 @@ def _fig_error_bound(result: AuditResult) -> _Figure | None:
         "per tick, with the alert limit AL = {} m (red dashes, the bound at τ = τ_safe). Orange "
         "bands: ticks where the error exceeded the bound while the bound was below AL "
         "(misleading, {} ticks; as counted in the integrity diagram)."
-    ).format(f"{al:.1f}", counts["misleading"] + counts["hazardously misleading"])
+    ).format(fmt_num(al, 1), counts["misleading"] + counts["hazardously misleading"])
     return _Figure("fig-error", "Error and bound", cap, Markup(ax.render()))
 
 
@@ -275,7 +280,7 @@ def _fig_integrity(result: AuditResult) -> _Figure | None:
     )
     ax.rects(cells, title="ticks per cell (darker: more, log scale)")
     ax.line(np.array([0.0, m]), np.array([0.0, m]), Style("#000000", 1.2, "4 3"), label="PL = PE")
-    ax.hline(al, S_TAU_SAFE, text=f"AL = σ_r·ln(1/τ_safe) = {al:.1f} m")
+    ax.hline(al, S_TAU_SAFE, text=f"AL = σ_r·ln(1/τ_safe) = {fmt_num(al, 1)} m")
     ax.vline(al, S_TAU_SAFE)
     labels = (
         ("nominal", 0.05 * al, 0.85 * al, "start"),
@@ -292,7 +297,7 @@ def _fig_integrity(result: AuditResult) -> _Figure | None:
         "= {} m is the bound at τ = τ_safe. Counts over {} ticks: nominal {}, misleading {}, "
         "hazardously misleading {}, unavailable {}."
     ).format(
-        f"{al:.1f}",
+        fmt_num(al, 1),
         total,
         counts["nominal"],
         counts["misleading"],

@@ -223,13 +223,11 @@ def test_silent_on_the_real_ode_spat() -> None:
 
 def test_boot_clock_is_never_shown_as_a_1970_date(tmp_path: Path) -> None:
     from readers.native_csv import write_csv
-    from reports import fleet_html
-    from reports import format as html
+    from erl_audit.wording import fmt_utc
 
-    assert html._utc(5 * NS) == "boot clock +5.000 s"
-    assert html._utc_short(5_250_000_000) == "boot +5.250 s"
-    assert fleet_html._utc(5 * NS) == "boot clock +5.000 s"
-    assert html._utc(T0).startswith("2026-01-01 00:00:00")  # wall time unchanged
+    assert fmt_utc(5 * NS) == "boot clock +5.000 s"
+    assert fmt_utc(5_250_000_000, short=True) == "boot +5.250 s"
+    assert fmt_utc(T0).startswith("2026-01-01 00:00:00")  # wall time unchanged
     t = np.arange(11, dtype=np.int64) * NS + 5 * NS
     log = DriveLog({"odometry": {"t_ns": t, "speed_mps": np.ones(11)}}, LogMeta("boot"))
     text = readers.describe(write_csv(log, tmp_path / "boot"))

@@ -28,10 +28,15 @@ near = st.floats(min_value=-1e3, max_value=1e3, allow_nan=False)
 digits = st.integers(min_value=0, max_value=4)
 
 
+def num(shown: str) -> float:
+    """A shown number read back (its minus sign is U+2212)."""
+    return float(shown.replace("−", "-"))
+
+
 @given(finite, finite, digits)
 def test_shown_pair_orders_as_the_values_do(v: float, t: float, d: int) -> None:
     sv, stv = wd.fmt_pair(v, t, d)
-    pv, pt = float(sv), float(stv)
+    pv, pt = num(sv), num(stv)
     if v < t:
         assert pv < pt
     elif v > t:
@@ -47,11 +52,11 @@ def test_shown_pair_orders_as_the_values_do(v: float, t: float, d: int) -> None:
 def test_a_value_orders_against_every_reference(v: float, refs: list[float], d: int) -> None:
     dec = wd.decimals_for(v, refs, d)
     if dec is None:  # beyond MAX_DECIMALS the value is shown exactly (its repr)
-        assert float(wd.fmt_num(v, d, refs)) == v
+        assert num(wd.fmt_num(v, d, refs)) == v
         return
-    shown = float(wd.fmt_num(v, d, refs))
+    shown = num(wd.fmt_num(v, d, refs))
     for r in refs:
-        shown_r = float(wd.fmt_num(r, dec))  # each reference at the value's precision
+        shown_r = num(wd.fmt_num(r, dec))  # each reference at the value's precision
         assert (shown > shown_r) == (v > r)
         assert (shown < shown_r) == (v < r)
 
@@ -60,13 +65,13 @@ def test_a_value_orders_against_every_reference(v: float, refs: list[float], d: 
 def test_values_close_to_their_threshold(t: float, eps: float, d: int) -> None:
     v = t + eps  # within rounding distance: the case that used to contradict
     sv, stv = wd.fmt_pair(v, t, d)
-    assert (float(sv) < float(stv)) == (v < t)
-    assert (float(sv) > float(stv)) == (v > t)
+    assert (num(sv) < num(stv)) == (v < t)
+    assert (num(sv) > num(stv)) == (v > t)
 
 
 def test_huge_and_tiny_values_are_shown_exactly_enough() -> None:
-    assert float(wd.fmt_num(1e300, 2, [1e300 * (1 + 1e-15)])) == 1e300
-    assert float(wd.fmt_num(1e-300, 2, [0.0])) > 0.0
+    assert num(wd.fmt_num(1e300, 2, [1e300 * (1 + 1e-15)])) == 1e300
+    assert num(wd.fmt_num(1e-300, 2, [0.0])) > 0.0
 
 
 def test_tau_just_below_tau_safe_shows_enough_digits() -> None:
@@ -83,7 +88,7 @@ def test_rounding_is_half_away_from_zero_on_the_decimal_form() -> None:
     assert wd.fmt_num(0.25, 1) == "0.3"
     assert wd.fmt_num(0.75, 1) == "0.8"
     assert wd.fmt_num(2.675, 2) == "2.68"  # the float is 2.67499999…, written 2.675
-    assert wd.fmt_num(-0.25, 1) == "-0.3"
+    assert wd.fmt_num(-0.25, 1) == "−0.3"  # the minus sign, as every shown number
     assert wd.fmt_num(-0.001, 2) == "0.00"  # no "-0.00"
     assert wd.fmt_num(float("nan")) == "n/a" and wd.fmt_num(None) == "n/a"
 
@@ -172,7 +177,7 @@ def test_one_numbering_of_approaches() -> None:
     assert wd.approach_label(0) == "approach 1"
     assert wd.approach_label(-1) == "whole log"
     f = Finding("recorded_hazard", "critical", 0, 1, 0, "It crossed.")
-    assert wd.finding_event_text(f) == "[critical] recorded_hazard (approach 1): It crossed."
+    assert wd.finding_event_text(f) == "recorded_hazard (critical, approach 1): It crossed."
 
 
 def test_verdict_line_names_what_decided_it() -> None:
@@ -182,11 +187,9 @@ def test_verdict_line_names_what_decided_it() -> None:
         Finding("recorded_hazard", "critical", 2, 3, 0, "c"),
         Finding("bound_violation", "major", 0, 1, 0, "d"),
     ]
-    assert wd.verdict_line("FAIL", fs) == (
-        "FAIL: 3 critical findings (recorded_hazard, missed_revocation)."
-    )
-    assert wd.verdict_line("REVIEW", fs[3:]) == "REVIEW: 1 major finding (bound_violation)."
-    assert wd.verdict_line("PASS", []) == "PASS: no major or critical finding."
+    assert wd.verdict_line("FAIL", fs) == "3 critical findings (recorded_hazard, missed_revocation)."
+    assert wd.verdict_line("REVIEW", fs[3:]) == "1 major finding (bound_violation)."
+    assert wd.verdict_line("PASS", []) == "No major or critical finding."
 
 
 def test_signal_words() -> None:
@@ -254,7 +257,7 @@ def test_narrative_sentences_keep_their_comparisons() -> None:
     # 45.5 − 73.3 = −27.8 kJ, −27.8 / 73.3 = −37.9 % → −38 %
     assert wd.gated_instead(ap, 2.0, -2.5, 0) == (
         "Instead, the ERL-gated vehicle (the recorded motion until 14.3 s = revocation + t_r, "
-        "then -2.5 m/s² to rest) would have come to rest 15.3 m before the stop bar (clearance "
+        "then −2.5 m/s² to rest) would have come to rest 15.3 m before the stop bar (clearance "
         "+15.3 m) without running the red, using 45.5 kJ instead of 73.3 kJ (−27.8 kJ, −38 %); "
         "clearance +15.3 m against −104.9 m recorded."
     )
@@ -263,9 +266,10 @@ def test_narrative_sentences_keep_their_comparisons() -> None:
     assert "using the same 73.3 kJ as recorded" in wd.gated_instead(
         _approach(rec, same), 2.0, -2.5, 0
     )
-    assert wd.approach_heading(ap) == (
-        "Approach 1 — stop bar at 150.0 m, signal group 1 (the stop bar's signal group)"
-    )
+    # the heading names the group; how it was chosen is the narrative's first sentence
+    assert wd.approach_heading(ap) == "Approach 1 — stop bar at 150.0 m, signal group 1"
+    first = wd.approach_narrative(ap, [], 0.45, 5.0, 0.5, 2.0, -2.5, 0)[0]
+    assert first.endswith("the audited signal is signal group 1 (the stop bar's signal group).")
 
 
 def test_attribution_detail_from_the_attribution_alone() -> None:

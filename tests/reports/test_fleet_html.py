@@ -41,7 +41,7 @@ def test_index_shows_the_recorded_outcome_beside_the_gated_one() -> None:
     assert "recorded clearance [m]" in head and "gated clearance [m]" in head
     cells = _cells(page, "S3_eco_only")
     # S3 eco_only ran the red and came to rest 104.9 m past the bar (DESIGN Table I, recorded)
-    assert "-104.9" in cells and "ran red" in cells
+    assert "−104.9" in cells and "ran red" in cells
     assert any(c.startswith(f"{s3.clearance_m:.1f}") and "(counterfactual)" in c for c in cells)  # type: ignore[attr-defined]
 
 

@@ -90,19 +90,22 @@ def test_narrative_names_cause_time_outcome_and_counterfactual(s3_html: str) -> 
     assert "Approach 1" in narr
     # what happened, when: seconds from the log start and absolute UTC
     assert "at 12.3 s (2024-06-01 12:00:12.300 UTC" in narr
-    # why: the residual, its share and the numbers behind it
-    assert "the semantic residual (87 % of r̄" in narr
-    assert "the SPaT moved the green from 15.0 s to 25.0 s (timing mismatch 1.00)" in narr
+    # why: the residual, the numbers behind it and its share (the fixture's attribution has
+    # no look-back window, so no rule figures to state)
+    assert (
+        "the semantic residual (a signal-timing mismatch: the SPaT moved the green from 15.0 s "
+        "to 25.0 s, timing mismatch 1.00), 87 % of r̄ at the onset"
+    ) in narr
     # what the vehicle did
     assert "missed revocation" in narr
     assert "ran the red light" in narr
-    assert "112.4 m past the stop bar (clearance -112.4 m)" in narr
+    assert "112.4 m past the stop bar (clearance −112.4 m)" in narr
     assert "61.2 kJ of traction energy" in narr
     # what the ERL-gated vehicle would have done instead
     assert "would have come to rest 15.0 m before the stop bar" in narr
     assert "using 45.8 kJ instead of 61.2 kJ" in narr
-    assert "(-15.4 kJ, -25 %)" in narr
-    assert "clearance +15.0 m against -112.4 m recorded" in narr
+    assert "(−15.4 kJ, −25 %)" in narr
+    assert "clearance +15.0 m against −112.4 m recorded" in narr
     assert "until 14.3 s = revocation + t_r" in narr
 
 
@@ -117,7 +120,7 @@ def test_header_names_the_spec_version_the_audit_ran(s3_result: AuditResult, s3_
 
 def test_metrics_side_by_side_and_key_times(s3_html: str) -> None:
     text = _plain(s3_html)
-    assert "clearance to the stop bar (+: halted before it) -112.4 m +15.0 m" in text
+    assert "clearance to the stop bar (+: halted before it) −112.4 m +15.0 m" in text
     assert "traction energy 61.2 kJ 45.8 kJ" in text
     assert "ran the red YES no" in text
     assert "Table I trigger (τ < τ_safe before the bar) 12.3 s 12:00:12.300 UTC" in text
@@ -237,7 +240,7 @@ def test_injection_payloads_from_the_log_are_inert(hostile_result: AuditResult) 
         or "&quot;&gt;&lt;img src=x onerror=alert(1)&gt;" in page
     )
     svg_text = "".join(re.findall(r"<svg\b.*?</svg>", page, flags=re.S))
-    assert "stop bar 150 m (&lt;/title&gt;&lt;script&gt;alert(2)&lt;/script&gt;)" in svg_text
+    assert "stop bar 150.0 m (&lt;/title&gt;&lt;script&gt;alert(2)&lt;/script&gt;)" in svg_text
     joined = "".join(doc.text)
     for p in PAYLOADS:
         assert p in joined  # visible as text
@@ -421,10 +424,13 @@ def test_semantic_unavailable_is_said_once(s3_result: AuditResult) -> None:
     assert page.lower().count("semantic monitoring was unavailable") == 1
 
 
-def test_tau_in_the_narrative_never_rounds_onto_tau_safe() -> None:
-    from reports.format import _compared
-
-    assert _compared(0.447, 0.45) == "0.447"
-    assert _compared(0.4499, 0.45) == "0.4499"
-    assert _compared(0.30, 0.45) == "0.30"
-    assert _compared(0.45, 0.45) == "0.45"
+def test_tau_in_the_narrative_never_rounds_onto_tau_safe(s3_result: AuditResult) -> None:
+    # τ = 0.4497 at the revocation: to two decimals it would read "0.45", equal to τ_safe
+    f = next(f for f in s3_result.findings if f.kind == "missed_revocation")
+    f2 = dataclasses.replace(f, evidence={**f.evidence, "tau": 0.4497})
+    res = dataclasses.replace(
+        s3_result, findings=tuple(f2 if g is f else g for g in s3_result.findings)
+    )
+    narr = " ".join(_parse(render_report(res)).by_class["narr"])
+    assert "τ = 0.4497 (below τ_safe 0.45)" in narr or "τ = 0.4497" in narr
+    assert "τ = 0.45," not in narr and "τ = 0.450" not in narr

@@ -32,8 +32,8 @@ def test_every_tick_label_parses_back_to_its_tick(lo: float, span: float, target
     for v, text in zip(ticks, labels, strict=True):
         decimals = len(text.split(".")[1]) if "." in text else 0
         # within half a unit of the last displayed digit, and in practice exact
-        assert abs(float(text) - v) <= 0.5 * 10.0**-decimals
-        assert math.isclose(float(text), v, rel_tol=1e-9, abs_tol=1e-9 * span)
+        assert abs(float(text.replace("−", "-")) - v) <= 0.5 * 10.0**-decimals
+        assert math.isclose(float(text.replace("−", "-")), v, rel_tol=1e-9, abs_tol=1e-9 * span)
     assert len(set(labels)) == len(labels)  # no two ticks read the same
 
 
