@@ -13,6 +13,7 @@ from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import tomli_w
 
 from erl_audit.errors import ConfigError
@@ -74,6 +75,12 @@ class AuditConfig:
     def a_dec_mps2(self) -> float:
         """Deceleration capacity of the fallback, |a_fallback|."""
         return abs(self.a_fallback_mps2)
+
+    @property
+    def alert_limit_m(self) -> float:
+        """The alert limit AL = σ_r·ln(1/τ_safe): the trust-implied bound at τ = τ_safe
+        (DESIGN §5), one value for the findings and the figures."""
+        return float(self.sigma_r_m * np.log(1.0 / self.tau_safe))
 
     @property
     def blackout_can_revoke(self) -> bool:

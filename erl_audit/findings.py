@@ -510,7 +510,7 @@ def _bound_findings(
     if not np.isfinite(pe).any():
         return []
     pl = tl.f("bound_m")[a:b]
-    al = float(config.sigma_r_m * np.log(1.0 / config.tau_safe))
+    al = config.alert_limit_m
     t = tl.t_ns[a:b]
     dt_ns = round(config.dt_s * NS)
     start = log.start_ns
@@ -737,7 +737,7 @@ def integrity_flags(c: Computed, config: AuditConfig) -> dict[IntegrityClass, Bo
     the bound findings and :func:`integrity_ticks` (the integrity diagram's counts) both
     read these."""
     tl = c.timeline
-    al = float(config.sigma_r_m * np.log(1.0 / config.tau_safe))
+    al = config.alert_limit_m
     return bound_classes(tl.f("error_m"), tl.f("bound_m"), al)
 
 

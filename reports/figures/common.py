@@ -12,6 +12,7 @@ import numpy as np
 import numpy.typing as npt
 from markupsafe import Markup
 
+from erl_audit.findings import bound_classes
 from erl_audit.model import Table
 from erl_audit.result import (
     AUTH_FALLBACK,
@@ -19,7 +20,7 @@ from erl_audit.result import (
 )
 from erl_audit.wording import fmt_utc
 from reports import svg
-from reports.format import F64, _Clock
+from reports.format import F64, _Clock, _tick_at
 from reports.narrative import _FindingRow
 from reports.svg import Axes, Style
 
@@ -94,14 +95,14 @@ def _gap_step(t_s: F64, factor: float = 5.0, floor: float = 0.5) -> float:
 
 def _time_axes(
     result: AuditResult,
-    *,
-    title: str,
-    y_label: str,
-    y_domain: tuple[float, float],
     svg_id: str,
+    title: str,
+    y: tuple[str, float, float],
     height: int = 300,
     extra_top: int = 0,
 ) -> Axes:
+    """The axes of a figure over the log's time: ``y`` is (label, low, high)."""
+    y_label, y_domain = y[0], (y[1], y[2])
     clock = _Clock(result.start_ns)
     t = clock.arr(result.timeline.t_ns) if len(result.timeline) else np.zeros(1)
     t_end = max(float(t[-1]) if len(t) else 1.0, clock.s(result.end_ns))
@@ -206,21 +207,47 @@ def _has_truth(result: AuditResult) -> bool:
     return e is not None and bool(np.isfinite(np.asarray(e, dtype=np.float64)).any())
 
 
+def time_frame(result: AuditResult) -> tuple[_Clock, Table, int, F64]:
+    """What every time figure starts from: the log clock, the timeline, its tick count and
+    its tick times in seconds from the log start."""
+    clock = _Clock(result.start_ns)
+    tl = result.timeline
+    return clock, tl, len(tl), clock.arr(tl.t_ns)
+
+
+def revocation_markers(ax: Axes, result: AuditResult, y: F64, *, labelled: bool) -> None:
+    """A diamond on ``y`` (one value per tick) at each approach's recomputed revocation;
+    ``labelled``: with its time as the label and an id (``trust-rev-<approach number>``)."""
+    clock, tl, _, _ = time_frame(result)
+    for ap in result.approaches:
+        if ap.revocation_ns is None:
+            continue
+        ax.marker(
+            clock.s(ap.revocation_ns),
+            float(y[_tick_at(tl, ap.revocation_ns)]),
+            title=f"recomputed revocation, approach {ap.number}: {clock.both(ap.revocation_ns)}",
+            text=f"revocation {clock.label(ap.revocation_ns)}" if labelled else "revocation",
+            elem_id=f"trust-rev-{ap.number}" if labelled else "",
+        )
+
+
 def integrity_counts(
     error_m: npt.ArrayLike, bound_m: npt.ArrayLike, alert_limit_m: float
 ) -> dict[str, int]:
     """Stanford-diagram region counts: nominal (PE ≤ PL < AL), misleading (PL < PE ≤ AL),
-    hazardously misleading (PL < AL < PE), unavailable (PL ≥ AL)."""
+    hazardously misleading (PL < AL < PE), unavailable (PL ≥ AL). Misleading and hazardously
+    misleading are the core's classes (:func:`erl_audit.findings.bound_classes`, with its
+    float-noise tolerance), so the diagram counts what audit.json and the findings count."""
     pe = np.asarray(error_m, dtype=np.float64)
     pl = np.asarray(bound_m, dtype=np.float64)
     ok = np.isfinite(pe) & ~np.isnan(pl)
-    pe, pl = pe[ok], pl[ok]
-    al = alert_limit_m
-    unavailable = pl >= al
-    avail = ~unavailable
+    cls = bound_classes(pe, pl, alert_limit_m)
+    unavailable = int(np.count_nonzero(ok & (pl >= alert_limit_m)))
+    mis = int(np.count_nonzero(cls["misleading"]))
+    hm = int(np.count_nonzero(cls["hazardously_misleading"]))
     return {
-        "nominal": int(np.count_nonzero(avail & (pe <= pl))),
-        "misleading": int(np.count_nonzero(avail & (pe > pl) & (pe <= al))),
-        "hazardously misleading": int(np.count_nonzero(avail & (pe > al))),
-        "unavailable": int(np.count_nonzero(unavailable)),
+        "nominal": int(np.count_nonzero(ok)) - unavailable - mis - hm,
+        "misleading": mis,
+        "hazardously misleading": hm,
+        "unavailable": unavailable,
     }

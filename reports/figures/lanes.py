@@ -16,18 +16,15 @@ from erl_audit.result import (
 )
 from erl_audit.wording import fmt_exact, fmt_utc
 from reports import svg
-from reports.figures.common import _Figure, _finding_strips, _strip_rows_needed
-from reports.format import _Clock, _col
+from reports.figures.common import _Figure, _finding_strips, _strip_rows_needed, time_frame
+from reports.format import _col
 from reports.narrative import _FindingRow
 from reports.svg import Axes, Style
 
 
 def _fig_availability(result: AuditResult, rows: Sequence[_FindingRow]) -> _Figure:
     cfg = result.config
-    clock = _Clock(result.start_ns)
-    tl = result.timeline
-    n = len(tl)
-    t = clock.arr(tl.t_ns)
+    clock, tl, n, t = time_frame(result)
     log = result.evidence
     lanes: list[tuple[str, list[tuple[npt.NDArray[np.bool_], str, str, str]]]] = []
     dark = "#3a3a3a"

@@ -27,17 +27,16 @@ from reports.figures.common import (
     _position_of,
     _Series,
     _time_axes,
+    revocation_markers,
+    time_frame,
 )
-from reports.format import _Clock, _col, _tick_at
+from reports.format import _Clock, _col
 from reports.svg import Axes, Style
 
 
 def _fig_positions(result: AuditResult) -> _Figure | None:
-    clock = _Clock(result.start_ns)
-    tl = result.timeline
-    n = len(tl)
+    clock, tl, n, t = time_frame(result)
     log = result.evidence
-    t = clock.arr(tl.t_ns)
     if log.frame == "2d":
         return _fig_plan_view(result)
     series: list[tuple[str, _Series, Style, str]] = []
@@ -51,13 +50,7 @@ def _fig_positions(result: AuditResult) -> _Figure | None:
             vals.append(sr.v)
     bars = log.stop_bars
     lo, hi = svg.finite_range(*vals, include=[b.s_m for b in bars])
-    ax = _time_axes(
-        result,
-        title="Positions along the route",
-        y_label="s [m]",
-        y_domain=(lo, hi),
-        svg_id="fig-positions",
-    )
+    ax = _time_axes(result, "fig-positions", "Positions along the route", ("s [m]", lo, hi))
     _decorate_time(ax, result)
     # drawn bottom to top: GNSS fixes, the belief, LiDAR, truth (thin lines over the dots)
     if gnss is not None:
@@ -145,10 +138,7 @@ def _fig_plan_view(result: AuditResult) -> _Figure | None:
 
 
 def _fig_speed(result: AuditResult) -> _Figure:
-    clock = _Clock(result.start_ns)
-    tl = result.timeline
-    n = len(tl)
-    t = clock.arr(tl.t_ns)
+    clock, tl, n, t = time_frame(result)
     u = _col(tl, "u_mps", n)
     lead = result.evidence.get("lead")
     truth = result.evidence.get("truth")
@@ -161,14 +151,7 @@ def _fig_speed(result: AuditResult) -> _Figure:
     if truth is not None and "speed_mps" in truth and np.isfinite(truth.f("speed_mps")).any():
         truth_s = _Series(clock.arr(truth.t_ns), truth.f("speed_mps"))
     lo, hi = svg.finite_range(*vals, include=[0.0])
-    ax = _time_axes(
-        result,
-        title="Speed",
-        y_label="u [m/s]",
-        y_domain=(min(lo, 0.0), hi),
-        svg_id="fig-speed",
-        height=260,
-    )
+    ax = _time_axes(result, "fig-speed", "Speed", ("u [m/s]", min(lo, 0.0), hi), height=260)
     _decorate_time(ax, result)
     if lead_s is not None:
         ax.line(
@@ -181,15 +164,7 @@ def _fig_speed(result: AuditResult) -> _Figure:
             Style(S_TRUTH.stroke, 2.0, "5 3", 0.9),
             label="truth speed",
         )
-    for ap in result.approaches:
-        if ap.revocation_ns is not None:
-            k = _tick_at(tl, ap.revocation_ns)
-            ax.marker(
-                clock.s(ap.revocation_ns),
-                float(u[k]),
-                title=f"revocation at {clock.both(ap.revocation_ns)}",
-                text="revocation",
-            )
+    revocation_markers(ax, result, u, labelled=False)
     cap = Markup(
         "Ego speed from odometry (solid black), the lead vehicle's speed where tracked (pink dash-dot), truth where logged (purple dashes, on top). Grey bands: authority revoked by the recomputed gate."
     )
@@ -207,14 +182,7 @@ def _fig_gap(result: AuditResult) -> _Figure | None:
     gap = lead.f("gap_m")
     g_min = cfg.g_min_m
     _, hi = svg.finite_range(gap, include=[0.0, g_min * 1.6])
-    ax = _time_axes(
-        result,
-        title="Gap to the lead vehicle",
-        y_label="gap [m]",
-        y_domain=(0.0, hi),
-        svg_id="fig-gap",
-        height=260,
-    )
+    ax = _time_axes(result, "fig-gap", "Gap to the lead vehicle", ("gap [m]", 0.0, hi), height=260)
     _decorate_time(ax, result)
     x0, x1 = ax.x0, ax.x1
     ax.polygon(

@@ -4,12 +4,12 @@ findings, the position error against its bound, and the integrity (Stanford) dia
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
 from markupsafe import Markup
 
+from erl_audit.findings import bound_classes
 from erl_audit.result import (
     AUTH_FALLBACK,
     AUTH_MANUAL,
@@ -30,20 +30,19 @@ from reports.figures.common import (
     _strip_rows_needed,
     _time_axes,
     integrity_counts,
+    revocation_markers,
+    time_frame,
 )
-from reports.format import _Clock, _col, _tick_at
+from reports.format import _col, _tick_at
 from reports.narrative import _FindingRow
 from reports.svg import Axes, LegendItem, Style
 
 
 def _fig_residuals(result: AuditResult) -> _Figure:
     cfg = result.config
-    clock = _Clock(result.start_ns)
-    tl = result.timeline
-    n = len(tl)
-    t = clock.arr(tl.t_ns)
+    _, tl, n, t = time_frame(result)
     pos, sem, inter = (_col(tl, c, n) for c in ("r_bar_pos_m", "r_bar_sem_m", "r_bar_int_m"))
-    thr = cfg.sigma_r_m * math.log(1 / cfg.tau_safe)
+    thr = cfg.alert_limit_m
     total = np.nan_to_num(pos) + np.nan_to_num(sem) + np.nan_to_num(inter)
     r_raw = _col(tl, "r_m", n)
     hi_raw = float(np.nanpercentile(r_raw, 99.5)) if np.isfinite(r_raw).any() else 0.0
@@ -53,11 +52,7 @@ def _fig_residuals(result: AuditResult) -> _Figure:
         pad=0.04,
     )
     ax = _time_axes(
-        result,
-        title="Residual r̄ by component (stacked)",
-        y_label="r̄ [m]",
-        y_domain=(0.0, hi),
-        svg_id="fig-residuals",
+        result, "fig-residuals", "Residual r̄ by component (stacked)", ("r̄ [m]", 0.0, hi)
     )
     ax.pattern("pos", "#1f78b4", "solid")
     ax.pattern("sem", "#e08214", "hatch")
@@ -87,20 +82,16 @@ def _fig_residuals(result: AuditResult) -> _Figure:
 
 def _fig_trust(result: AuditResult, rows: Sequence[_FindingRow]) -> _Figure:
     cfg = result.config
-    clock = _Clock(result.start_ns)
-    tl = result.timeline
-    n = len(tl)
-    t = clock.arr(tl.t_ns)
+    clock, tl, n, t = time_frame(result)
     tau = _col(tl, "tau", n)
     tau_adm = _col(tl, "tau_adm", n)
     skip = ("data_quality", "configuration")
     strip_rows = _strip_rows_needed(result, None, skip)
     ax = _time_axes(
         result,
-        title="Trust τ, thresholds and authority",
-        y_label="τ",
-        y_domain=(0.0, 1.05),
-        svg_id="fig-trust",
+        "fig-trust",
+        "Trust τ, thresholds and authority",
+        ("τ", 0.0, 1.05),
         height=320,
         extra_top=15 * strip_rows,
     )
@@ -126,16 +117,8 @@ def _fig_trust(result: AuditResult, rows: Sequence[_FindingRow]) -> _Figure:
     ax.line(*svg.break_gaps(t, np.clip(tau_adm, 0, 1.2), 1.0), S_TAU_ADM, label="τ_adm (Theorem 1)")
     ax.hline(cfg.tau_safe, S_TAU_SAFE, label="τ_safe", text=f"τ_safe = {fmt_exact(cfg.tau_safe)}")
     ax.line(*svg.break_gaps(t, tau, 1.0), S_TAU, label="trust τ")
+    revocation_markers(ax, result, tau, labelled=True)
     for ap in result.approaches:
-        if ap.revocation_ns is not None:
-            k = _tick_at(tl, ap.revocation_ns)
-            ax.marker(
-                clock.s(ap.revocation_ns),
-                float(tau[k]),
-                title=f"recomputed revocation, approach {ap.index + 1}: {clock.both(ap.revocation_ns)}",
-                text=f"revocation {clock.label(ap.revocation_ns)}",
-                elem_id=f"trust-rev-{ap.index + 1}",
-            )
         if ap.recorded_revocation_ns is not None:
             k = _tick_at(tl, ap.recorded_revocation_ns)
             ax.marker(
@@ -164,24 +147,21 @@ def _fig_error_bound(result: AuditResult) -> _Figure | None:
     if not _has_truth(result):
         return None
     cfg = result.config
-    clock = _Clock(result.start_ns)
-    tl = result.timeline
-    n = len(tl)
-    t = clock.arr(tl.t_ns)
+    _, tl, n, t = time_frame(result)
     pe = _col(tl, "error_m", n)
     pl = _col(tl, "bound_m", n)
-    al = cfg.sigma_r_m * math.log(1 / cfg.tau_safe)
+    al = cfg.alert_limit_m
     top = max(float(np.nanpercentile(pe, 99.5)) if np.isfinite(pe).any() else 0.0, al) * 1.35
     ax = _time_axes(
         result,
-        title="Position error, trust bound and alert limit",
-        y_label="[m]",
-        y_domain=(0.0, top),
-        svg_id="fig-error",
+        "fig-error",
+        "Position error, trust bound and alert limit",
+        ("[m]", 0.0, top),
         height=280,
     )
     px_s = 1.0 / max(ax.px_per_x(), 1e-9)
-    over = np.isfinite(pe) & ~np.isnan(pl) & (pe > pl) & (pl < al)
+    flags = bound_classes(pe, pl, al)  # the core's classes: the bands are the counted ticks
+    over = flags["misleading"] | flags["hazardously_misleading"]
     ax.vbands(
         svg.mask_runs(t, over, px_s),
         fill="#fdb863",
@@ -215,7 +195,7 @@ def _fig_integrity(result: AuditResult) -> _Figure | None:
     n = len(tl)
     pe = _col(tl, "error_m", n)
     pl = _col(tl, "bound_m", n)
-    al = cfg.sigma_r_m * math.log(1 / cfg.tau_safe)
+    al = cfg.alert_limit_m
     counts = integrity_counts(pe, pl, al)
     ok = np.isfinite(pe) & ~np.isnan(pl)
     pe_o, pl_o = pe[ok], np.minimum(pl[ok], 1e9)

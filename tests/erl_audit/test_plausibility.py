@@ -222,8 +222,8 @@ def test_silent_on_the_real_ode_spat() -> None:
 
 
 def test_boot_clock_is_never_shown_as_a_1970_date(tmp_path: Path) -> None:
-    from readers.native_csv import write_csv
     from erl_audit.wording import fmt_utc
+    from readers.native_csv import write_csv
 
     assert fmt_utc(5 * NS) == "boot clock +5.000 s"
     assert fmt_utc(5_250_000_000, short=True) == "boot +5.250 s"

@@ -187,7 +187,9 @@ def test_verdict_line_names_what_decided_it() -> None:
         Finding("recorded_hazard", "critical", 2, 3, 0, "c"),
         Finding("bound_violation", "major", 0, 1, 0, "d"),
     ]
-    assert wd.verdict_line("FAIL", fs) == "3 critical findings (recorded_hazard, missed_revocation)."
+    assert (
+        wd.verdict_line("FAIL", fs) == "3 critical findings (recorded_hazard, missed_revocation)."
+    )
     assert wd.verdict_line("REVIEW", fs[3:]) == "1 major finding (bound_violation)."
     assert wd.verdict_line("PASS", []) == "No major or critical finding."
 
