@@ -619,26 +619,34 @@ def mode_words(source: str, eco: bool, recorded_mode: str | None) -> str:
     }.get(recorded_mode or "", "in an unknown mode")
 
 
+def _quality(channel: str, what: str) -> str:
+    """A data-quality sentence names its channel first: "gnss: 3 gap(s) …"."""
+    return f"{channel}: {what}."
+
+
 def gap_quality_sentence(channel: str, count: int, max_age_s: float, longest_s: float) -> str:
-    return (
-        f"{channel}: {count} gap(s) longer than its availability window "
-        f"{fmt_num(max_age_s, 2, [longest_s])} s, the longest {fmt_num(longest_s, 1, [max_age_s])} s."
+    window, longest = fmt_num(max_age_s, 2, [longest_s]), fmt_num(longest_s, 1, [max_age_s])
+    return _quality(
+        channel,
+        f"{count} gap(s) longer than its availability window {window} s, the longest {longest} s",
     )
 
 
 def invalid_quality_sentence(
     channel: str, count: int, stretches: int, t0_ns: int, start_ns: int
 ) -> str:
-    return (
-        f"{channel}: {count} sample(s) flagged invalid (no fix), in {stretches} stretch(es) "
-        f"from {fmt_time(t0_ns, start_ns)}."
+    when = fmt_time(t0_ns, start_ns)
+    return _quality(
+        channel,
+        f"{count} sample(s) flagged invalid (no fix), in {stretches} stretch(es) from {when}",
     )
 
 
 def spat_stopped_sentence(t_ns: int, start_ns: int, silent_s: float, stale_after_s: float) -> str:
-    return (
-        f"spat: the SPaT stream stopped at {fmt_time(t_ns, start_ns)}, "
-        f"{fmt_num(silent_s, 1, [stale_after_s])} s before the log ended."
+    silent = fmt_num(silent_s, 1, [stale_after_s])
+    return _quality(
+        "spat",
+        f"the SPaT stream stopped at {fmt_time(t_ns, start_ns)}, {silent} s before the log ended",
     )
 
 

@@ -185,13 +185,8 @@ def _fig_gap(result: AuditResult) -> _Figure | None:
     ax = _time_axes(result, "fig-gap", "Gap to the lead vehicle", ("gap [m]", 0.0, hi), height=260)
     _decorate_time(ax, result)
     x0, x1 = ax.x0, ax.x1
-    ax.polygon(
-        np.array([x0, x1, x1, x0]),
-        np.array([0.0, 0.0, g_min, g_min]),
-        fill="#d7191c",
-        opacity=0.12,
-        label="closer than g_min",
-    )
+    band = np.array([x0, x1, x1, x0]), np.array([0.0, 0.0, g_min, g_min])
+    ax.polygon(*band, fill="#d7191c", opacity=0.12, label="closer than g_min")
     ax.hline(g_min, S_TAU_SAFE, label="g_min", text=f"g_min = {fmt_exact(g_min)} m")
     ax.line(*svg.break_gaps(t, gap, _gap_step(t)), S_LEAD, label="gap to the lead")
     for ap in result.approaches:
