@@ -392,13 +392,14 @@ def gated_outcome_words(recorded: DriveMetrics, gated: DriveMetrics | None) -> s
 def recorded_outcome_words(
     clearance_m: float | None, ran_red: bool | None, min_gap_m: float | None
 ) -> str:
-    """The recorded drive's outcome, labelled ("recorded: clearance −104.9 m, ran red")."""
-    bits = [f"clearance {fmt_signed(clearance_m)}"]
+    """The recorded drive's outcome, labelled ("recorded: clearance −104.9 m, ran red"); empty
+    when there is nothing to say (no stop bar, no red, no lead)."""
+    bits = [] if clearance_m is None else [f"clearance {fmt_signed(clearance_m)}"]
     if ran_red:
         bits.append("ran red")
     if min_gap_m is not None and math.isfinite(min_gap_m):
         bits.append(f"min gap {fmt_num(min_gap_m, 1)} m")
-    return "recorded: " + ", ".join(bits)
+    return "recorded: " + ", ".join(bits) if bits else ""
 
 
 def recorded_hazard_words(ran_red: bool, hazard: bool, min_gap_m: float | None) -> str:
@@ -411,13 +412,16 @@ def recorded_hazard_words(ran_red: bool, hazard: bool, min_gap_m: float | None) 
 
 def fleet_outcome_tooltip(row: Mapping[str, Any]) -> str:
     """The fleet index's tooltip for a ``logs.parquet`` row: the recorded outcome beside the
-    gated one, each labelled."""
+    gated one, each labelled (empty without a stop bar, a red or a lead to speak of)."""
     rec = recorded_outcome_words(
         row.get("recorded_clearance_m"), row.get("recorded_ran_red"), row.get("recorded_min_gap_m")
     )
+    gated = row.get("gated_clearance_m")
+    if gated is None:
+        return rec
     src = row.get("gated_from")
     label = "ERL-gated (counterfactual)" if src == "counterfactual" else "ERL-gated (= recorded)"
-    return f"{rec}; {label}: clearance {fmt_signed(row.get('gated_clearance_m'))}"
+    return "; ".join(x for x in (rec, f"{label}: clearance {fmt_signed(gated)}") if x)
 
 
 # --------------------------------------------------------------------------- findings

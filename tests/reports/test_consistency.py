@@ -241,6 +241,7 @@ def check_report(c: Counter, folder: Path, start_ns: int) -> None:
     approaches = {ap["index"]: ap for ap in a["approaches"]}
     where = folder.name
     cfg_pool = pool_of([cfg], start_ns)
+    check_figures(c, page, a, start_ns, where)
 
     # verdict box
     summ = section(page, "summary")
@@ -386,7 +387,7 @@ def check_finding_sentence(
 def check_evidence(c: Counter, ev: str, f: Mapping[str, Any], where: str) -> None:
     """``key = value`` pairs of the evidence line against the finding's evidence."""
     evidence = f["evidence"]
-    for key, shown in re.findall(r"(\w+) = ([-+]?\d+(?:\.\d+)?)(?=;|$)", ev):
+    for key, shown in re.findall(r"(\w+) = ([-+−]?\d+(?:\.\d+)?)(?=;|$)", ev):
         if key in evidence and isinstance(evidence[key], int | float):
             c.check(agrees(shown, evidence[key]), f"{where}: evidence {key} {shown}")
 
@@ -426,6 +427,8 @@ def check_index(c: Counter, out: Path) -> None:
         first = g.iloc[0]
         td = cells(row)
         opens = re.findall(r"<td([^>]*)>", row)
+        for tip in re.findall(r'title="([^"]*)"', row):
+            check_tooltip(c, html.unescape(tip), g, str(key.group(1)))
         for title, cell, attrs in zip(titles, td, opens, strict=True):
             name = title.split("|")[0]
             v = html.unescape(cell)
@@ -468,7 +471,8 @@ def check_index(c: Counter, out: Path) -> None:
             elif title.endswith("|start (UTC)"):
                 when = must(re.match(r"(\S+) (\S+)", text_of(cell)))
                 t = utc_ns(when.group(1), when.group(2))
-                c.check(t == int(first["start_ns"]) // NS * NS, f"{key}: start {when.group(0)}")
+                ms = 1_000_000
+                c.check(t == int(first["start_ns"]) // ms * ms, f"{key}: start {when.group(0)}")
             elif title.endswith("|verdict"):
                 c.check(shown == first["verdict"], f"{key}: verdict")
             del v
@@ -496,6 +500,130 @@ def check_index(c: Counter, out: Path) -> None:
     hz, prev = (int(x) for x in nums[8].split(" / "))
     c.check(hz == int(aps["recorded_hazard"].fillna(False).astype(bool).sum()), "hazards")
     c.check(prev == int(aps["hazard_prevented"].fillna(False).astype(bool).sum()), "prevented")
+
+
+TOOLTIP = re.compile(
+    r"recorded: clearance (?P<rec>\S+) m(?P<red>, ran red)?(?:, min gap (?P<gap>\S+) m)?; "
+    r"ERL-gated \((?P<src>counterfactual|= recorded)\): clearance (?P<gated>\S+) m"
+)
+
+
+def check_tooltip(c: Counter, tip: str, g: pd.DataFrame, key: str) -> None:
+    """An index row's outcome tooltip against the log's rows of logs.parquet: the recorded
+    clearance, red crossing and minimum gap, and the gated clearance with whose it is."""
+    m = TOOLTIP.fullmatch(tip)
+    c.check(m is not None, f"{key}: tooltip {tip!r}")
+    if m is None:
+        return
+    rows = [r for _, r in g.iterrows()]
+    hit = [
+        r
+        for r in rows
+        if agrees(m.group("rec"), r["recorded_clearance_m"])
+        and agrees(m.group("gated"), r["gated_clearance_m"])
+    ]
+    c.check(bool(hit), f"{key}: tooltip clearances {tip!r}")
+    for r in hit[:1]:
+        c.check(bool(m.group("red")) == bool(r["recorded_ran_red"]), f"{key}: tooltip red")
+        gap = r["recorded_min_gap_m"]
+        has_gap = gap is not None and math.isfinite(gap)
+        c.check((m.group("gap") is not None) == has_gap, f"{key}: tooltip gap {tip!r}")
+        if m.group("gap") is not None:
+            c.check(agrees(m.group("gap"), float(gap)), f"{key}: tooltip gap {tip!r}")
+        src = "counterfactual" if m.group("src") == "counterfactual" else "recorded"
+        c.check(src == r["gated_from"], f"{key}: tooltip gated_from {tip!r}")
+
+
+# --- the figures -----------------------------------------------------------------------
+
+
+SVG = re.compile(r'<svg\b[^>]*\bid="([\w-]+)"[^>]*>(.*?)</svg>', re.S)
+TICK = re.compile(
+    r'<text x="([-\d.]+)" y="([-\d.]+)" text-anchor="(middle|end)" class="tick">([^<]*)</text>'
+)
+HLINE = re.compile(r'<path d="M([-\d.]+) ([-\d.]+)H([-\d.]+)"')
+LABEL = re.compile(r'class="lbl">([^<]*)</text>')
+SHOWN = re.compile(r"[-−]?\d+(?:\.\d+)?")
+
+
+def shown_value(text: str) -> float:
+    return float(text.replace("−", "-"))
+
+
+def check_ticks(c: Counter, body: str, where: str) -> dict[str, tuple[float, float]]:
+    """Every numeric tick label of an SVG: the labels of one axis share their decimals, and
+    the label values are where the ticks are (position linear in the shown value, to the
+    0.1 px the SVG writes). Returns each axis' fit (pixel = a + b·value): "x" and "y"."""
+    axes: dict[tuple[str, str], list[tuple[float, str]]] = {}
+    for x, y, anchor, label in TICK.findall(body):
+        # x ticks share their y, y ticks their x (and sit 4.5 px below their tick mark)
+        axis = ("x", y) if anchor == "middle" else ("y", x)
+        pos = float(x) if anchor == "middle" else float(y) - 4.5
+        axes.setdefault(axis, []).append((pos, html.unescape(label)))
+    fits: dict[str, tuple[float, float]] = {}
+    for (name, _), ticks in axes.items():
+        nums = [(p, lab) for p, lab in ticks if SHOWN.fullmatch(lab)]
+        if len(nums) < 2:
+            continue
+        c.check(len({decimals(lab) for _, lab in nums}) == 1, f"{where}: {name} tick decimals")
+        c.check(len({lab for _, lab in nums}) == len(nums), f"{where}: {name} ticks repeat")
+        (p0, l0), (p1, l1) = nums[0], nums[-1]
+        v0, v1 = shown_value(l0), shown_value(l1)
+        if v0 == v1:
+            continue
+        b = (p1 - p0) / (v1 - v0)
+        a = p0 - b * v0
+        for p, lab in nums:
+            c.check(abs(a + b * shown_value(lab) - p) <= 0.2, f"{where}: tick {lab!r} at {p}")
+        fits[name] = (a, b)
+    return fits
+
+
+def check_hline(
+    c: Counter, body: str, fits: Mapping[str, tuple[float, float]], value: float, what: str
+) -> None:
+    """A horizontal line across the plot at ``value`` (by the y axis' ticks, to 0.2 px)."""
+    if "y" not in fits:
+        return
+    a, b = fits["y"]
+    want = a + b * value
+    ys = [float(y) for _, y, _ in HLINE.findall(body)]
+    c.check(any(abs(y - want) <= 0.2 for y in ys), f"{what}: line at {value} (y {want:.1f})")
+
+
+def check_figures(c: Counter, page: str, a: Mapping[str, Any], start_ns: int, where: str) -> None:
+    """The figures' tick labels, and their labelled lines and counts against audit.json: τ_safe,
+    the alert limit σ_r·ln(1/τ_safe), g_min, the stop bars, the revocations, the minimum gap,
+    the integrity-diagram counts."""
+    cfg = a["manifest"]["config"]
+    al = cfg["sigma_r_m"] * math.log(1.0 / cfg["tau_safe"])
+    bars = [ap["stop_bar"]["s_m"] for ap in a["approaches"] if ap["stop_bar"] is not None]
+    revs = [(ap["revocation_ns"] - start_ns) / NS for ap in a["approaches"] if ap["revocation_ns"]]
+    gaps = [ap["recorded"]["min_gap_m"] for ap in a["approaches"]]
+    ticks = a["integrity_ticks"]
+    for fig, body in SVG.findall(page):
+        what = f"{where} {fig}"
+        fits = check_ticks(c, body, what)
+        for label in (html.unescape(x) for x in LABEL.findall(body)):
+            if m := re.fullmatch(r"τ_safe = (\S+)", label):
+                c.check(shown_value(m.group(1)) == cfg["tau_safe"], f"{what}: {label!r}")
+                check_hline(c, body, fits, cfg["tau_safe"], what)
+            elif m := re.fullmatch(r"(?:AL = )?σ_r·ln\(1/τ_safe\) = (\S+) m", label):
+                c.check(agrees(m.group(1), al), f"{what}: {label!r} vs {al}")
+                check_hline(c, body, fits, al, what)
+            elif m := re.fullmatch(r"g_min = (\S+) m", label):
+                c.check(shown_value(m.group(1)) == cfg["g_min_m"], f"{what}: {label!r}")
+                check_hline(c, body, fits, cfg["g_min_m"], what)
+            elif m := re.fullmatch(r"stop bar (\S+) m(?: \(.*\))?", label):
+                c.check(any(agrees(m.group(1), s) for s in bars), f"{what}: {label!r}")
+                check_hline(c, body, fits, shown_value(m.group(1)), what)
+            elif m := re.fullmatch(r"revocation (\S+) s", label):
+                c.check(any(agrees(m.group(1), r) for r in revs), f"{what}: {label!r}")
+            elif m := re.fullmatch(r"minimum (\S+) m", label):
+                c.check(any(agrees(m.group(1), g) for g in gaps if g), f"{what}: {label!r}")
+            elif m := re.fullmatch(r"(misleading|hazardously misleading): (\d+)", label):
+                n = ticks[m.group(1).replace(" ", "_")]
+                c.check(int(m.group(2)) == n, f"{what}: {label!r} vs audit.json {n}")
 
 
 def check_rerun(c: Counter, folder: Path, start_ns: int) -> None:
@@ -537,7 +665,9 @@ def test_every_number_agrees_with_the_artifacts(audited: list[Path]) -> None:
                 rerun_logs += 1
                 check_rerun(c, out / str(key), int(start_ns))
         check_index(c, out)
+        for fig, body in SVG.findall((out / "index.html").read_text(encoding="utf-8")):
+            check_ticks(c, body, f"{out.name} index {fig}")
     print(f"consistency: {c.n} numbers and words checked, {len(c.bad)} disagree")
     assert not c.bad, "\n".join(c.bad[:60])
     assert rerun_logs == 7, rerun_logs
-    assert c.n > 5000, c.n
+    assert c.n > 8500, c.n
