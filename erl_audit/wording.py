@@ -169,15 +169,16 @@ def _wall(t_ns: int, after: str = "") -> str:
 
 
 def fmt_value(v: object) -> str:
-    """An evidence value for a person: a number to three significant digits (never in
-    exponent form), anything else as it is."""
+    """An evidence value for a person: a number to three significant digits and at least one
+    decimal (so −104.9 stays −104.9, as the sentences show it; never in exponent form),
+    anything else as it is."""
     if isinstance(v, bool) or not isinstance(v, int | float):
         return str(v)
     if isinstance(v, int):
         return _minus(str(v))
     if not math.isfinite(v) or v == 0:
         return fmt_num(v, 0)
-    d = min(max(2 - math.floor(math.log10(abs(v))), 0), MAX_DECIMALS)
+    d = min(max(2 - math.floor(math.log10(abs(v))), 1), MAX_DECIMALS)
     return _minus(_trim(_round(v, d)))
 
 
@@ -385,7 +386,7 @@ def gated_outcome_words(recorded: DriveMetrics, gated: DriveMetrics | None) -> s
     return (
         f"the ERL-gated vehicle would have {where} using "
         f"{fmt_num(gated.energy_traction_kj, 1)} kJ (recorded: clearance "
-        f"{fmt_m(recorded.clearance_m)}, {fmt_num(recorded.energy_traction_kj, 1)} kJ)"
+        f"{fmt_signed(recorded.clearance_m)}, {fmt_num(recorded.energy_traction_kj, 1)} kJ)"
     )
 
 
@@ -448,17 +449,20 @@ def revocation_head(
 ) -> str:
     """ "Trust fell to 0.4497 (< τ_safe 0.45) at t = 12.3 s, 80 m before the stop bar, driven
     by …"."""
-    v, t = fmt_pair(tau, tau_safe, 3)
-    if dist_to_go_m is None or not math.isfinite(dist_to_go_m):
-        where = ""
-    elif dist_to_go_m > 0:
-        where = f", {fmt_num(dist_to_go_m, 0, [0.0])} m before the stop bar"
-    else:
-        where = f", {fmt_num(-dist_to_go_m, 0)} m past the stop bar"
+    v, t = fmt_pair(tau, tau_safe, 2)
+    where = "" if dist_to_go_m is None else bar_distance_words(dist_to_go_m)
     return (
         f"Trust fell to {v} (< τ_safe {t}) at t = {fmt_time(t_ns, start_ns)}{where}, "
         f"driven by {why}"
     )
+
+
+def bar_distance_words(dist_to_go_m: float) -> str:
+    """ ", 39.8 m before the stop bar" (or "past"); nothing when the distance is unknown."""
+    if not math.isfinite(dist_to_go_m):
+        return ""
+    side = "before" if dist_to_go_m >= 0 else "past"
+    return f", {fmt_num(abs(dist_to_go_m), 1)} m {side} the stop bar"
 
 
 def _and(parts: Sequence[str]) -> str:
@@ -655,7 +659,7 @@ def spat_stopped_sentence(t_ns: int, start_ns: int, silent_s: float, stale_after
 
 
 def configuration_sentence(kappa: float, ln_1_over_tau_safe: float) -> str:
-    k, need = fmt_pair(kappa, ln_1_over_tau_safe, 2)
+    k, need = fmt_num(kappa, 2, [ln_1_over_tau_safe]), fmt_num(ln_1_over_tau_safe, 2, [kappa])
     return (
         f"The blackout penalty κ = {k} is below ln(1/τ_safe) = {need}: a total loss of external "
         "sensing alone never revokes eco authority, and after a long drift the penalty can even "
@@ -756,10 +760,7 @@ def what_happened(
     ev = {} if revocation is None else revocation.evidence
     tau = ev.get("tau")
     togo = ev.get("dist_to_go_m")
-    where = ""
-    if isinstance(togo, float) and math.isfinite(togo):
-        side = "before" if togo >= 0 else "past"
-        where = f", {fmt_num(abs(togo), 1)} m {side} the stop bar"
+    where = bar_distance_words(togo) if isinstance(togo, float) else ""
     tau_words = ""
     if isinstance(tau, float):
         v, t = fmt_pair(tau, tau_safe, 2)
@@ -801,22 +802,21 @@ def what_it_did(ap: ApproachResult, g_min_m: float, tolerance_s: float, start_ns
     rr = ap.recorded_revocation_ns
     if ap.revocation_ns is not None:
         if ap.outcome == "missed":
-            did.append("kept eco authority past the revocation point — a missed revocation")
+            did.append("kept eco authority past the revocation point (a missed revocation)")
         elif ap.outcome == "late" and rr is not None:
             late = seconds(rr, start_ns) - seconds(ap.revocation_ns, start_ns)
             did.append(
-                f"revoked only at {fmt_time(rr, start_ns)}, {fmt_positive(late)} s late — a late "
-                "revocation"
+                f"revoked only at {fmt_time(rr, start_ns)} ({fmt_positive(late)} s late: a late "
+                "revocation)"
             )
         elif ap.outcome == "confirmed" and rr is not None:
             did.append(
-                f"revoked at {fmt_time(rr, start_ns)}, within the {fmt_threshold(tolerance_s)} s "
-                "tolerance — a confirmed revocation"
+                f"revoked at {fmt_time(rr, start_ns)} (within the {fmt_threshold(tolerance_s)} s "
+                "tolerance: a confirmed revocation)"
             )
         elif ap.outcome == "required":
             did.append(
-                "left no control channel, so whether it revoked is unknown — the revocation was "
-                "required"
+                "left no control channel to show whether it revoked (the revocation was required)"
             )
     elif rr is not None:
         did.append(
@@ -826,7 +826,7 @@ def what_it_did(ap: ApproachResult, g_min_m: float, tolerance_s: float, start_ns
         did.append("ran the red light")
     if rec.min_gap_m is not None and rec.min_gap_m < g_min_m:
         gap, g = fmt_pair(rec.min_gap_m, g_min_m, 1)
-        did.append(f"closed to {gap} m of the lead, below g_min = {g} m")
+        did.append(f"closed to {gap} m of the lead (below g_min = {g} m)")
     did.append(rest_words(rec))
     return (
         f"What the vehicle did: it {_join(did)}, using {fmt_num(rec.energy_traction_kj, 1)} kJ of "

@@ -144,12 +144,16 @@ def test_attribution_carries_the_figures_of_its_rule() -> None:
 
 #: sentence patterns whose two numbers support a comparison: (regex, relation of the groups)
 _COMPARISONS: tuple[tuple[str, str], ...] = (
-    (r"Trust fell to (-?[\d.]+) \(< τ_safe (-?[\d.]+)\)", "<"),
-    (r"closed to (-?[\d.]+) m behind the lead \(g_min (-?[\d.]+) m\)", "<"),
-    (r"trust (-?[\d.]+) was below the Theorem 1 threshold τ_adm up to (-?[\d.]+)", "<"),
-    (r"at or above τ_safe (-?[\d.]+) \(min (-?[\d.]+)\)", "<="),
-    (r"by up to (-?[\d.]+) m", ">0"),
+    (r"Trust fell to ([-−]?[\d.]+) \(< τ_safe ([-−]?[\d.]+)\)", "<"),
+    (r"closed to ([-−]?[\d.]+) m behind the lead \(g_min ([-−]?[\d.]+) m\)", "<"),
+    (r"trust ([-−]?[\d.]+) was below the Theorem 1 threshold τ_adm up to ([-−]?[\d.]+)", "<"),
+    (r"at or above τ_safe ([-−]?[\d.]+) \(min ([-−]?[\d.]+)\)", "<="),
+    (r"by up to ([-−]?[\d.]+) m", ">0"),
 )
+
+
+def _num(shown: str) -> float:
+    return float(shown.replace("−", "-"))  # a shown minus is U+2212
 
 
 def sentence_comparisons(sentence: str) -> list[tuple[float, float, str]]:
@@ -158,9 +162,9 @@ def sentence_comparisons(sentence: str) -> list[tuple[float, float, str]]:
     for pat, rel in _COMPARISONS:
         for m_ in re.finditer(pat, sentence):
             if rel == ">0":
-                out.append((float(m_.group(1)), 0.0, ">"))
+                out.append((_num(m_.group(1)), 0.0, ">"))
             else:
-                out.append((float(m_.group(1)), float(m_.group(2)), rel))
+                out.append((_num(m_.group(1)), _num(m_.group(2)), rel))
     return out
 
 

@@ -4,6 +4,7 @@ chosen by hand."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from hypothesis import given
@@ -79,7 +80,7 @@ def test_tau_just_below_tau_safe_shows_enough_digits() -> None:
     assert wd.fmt_pair(0.4497, 0.45, 3) == ("0.4497", "0.45")
     assert wd.compare(0.4497, 0.45, "<", 3) == "0.4497 < 0.45"
     head = wd.revocation_head(0.4497, 0.45, 12_300_000_000, 0, 80.0, "x")
-    assert head.startswith("Trust fell to 0.4497 (< τ_safe 0.45) at t = 12.3 s, 80 m before")
+    assert head.startswith("Trust fell to 0.4497 (< τ_safe 0.45) at t = 12.3 s, 80.0 m before")
     # a clear case keeps the requested precision
     assert wd.fmt_pair(0.42, 0.45, 3) == ("0.420", "0.45")
 
@@ -252,8 +253,8 @@ def test_narrative_sentences_keep_their_comparisons() -> None:
         "τ = 0.4497, so the ERL gate revokes eco authority there."
     )
     assert wd.what_it_did(ap, 5.0, 0.5, 0) == (
-        "What the vehicle did: it kept eco authority past the revocation point — a missed "
-        "revocation, ran the red light and ended the approach 104.9 m past the stop bar "
+        "What the vehicle did: it kept eco authority past the revocation point (a missed "
+        "revocation), ran the red light and ended the approach 104.9 m past the stop bar "
         "(clearance −104.9 m), using 73.3 kJ of traction energy (battery 81.4 kJ)."
     )
     # 45.5 − 73.3 = −27.8 kJ, −27.8 / 73.3 = −37.9 % → −38 %
@@ -295,4 +296,40 @@ def test_attribution_detail_from_the_attribution_alone() -> None:
     assert wd.attribution_detail(lead) == (
         "the lead vehicle 37.0 m ahead, moving at 0.0 m/s, needing 1.15 m/s² of the 2.5 m/s² "
         "a_dec, lead indicator 0.46"
+    )
+
+
+def test_the_finding_and_the_narrative_state_one_fact_alike() -> None:
+    # τ = 0.42 at 39.84 m to go: both say "0.42" (not "0.420" beside "0.42") and "39.8 m"
+    rec = DriveMetrics(-104.9, 254.9, 30 * NS, False, 73.3, 81.4, True, None)
+    ap = _approach(rec, None)
+    f = Finding("missed_revocation", "critical", 12_300_000_000, 30 * NS, 0, "…")
+    f = dataclasses.replace(f, evidence={"tau": 0.42, "dist_to_go_m": 39.84})
+    head = wd.revocation_head(0.42, 0.45, 12_300_000_000, 0, 39.84, "x")
+    what = wd.what_happened(ap, f, 0.45, 0)
+    for shown in ("0.42", "39.8 m before the stop bar"):
+        assert shown in head and shown in what
+    assert "0.420" not in head
+
+
+def test_evidence_and_manifest_values() -> None:
+    # evidence: three significant digits, at least one decimal (the sentence says −104.9 m)
+    assert wd.fmt_value(-104.9) == "−104.9"
+    assert wd.fmt_value(0.79850769) == "0.799"
+    assert wd.fmt_value(12.0) == "12"
+    assert wd.fmt_value(1.5e-5) == "0.000015"
+    assert wd.fmt_value(7) == "7" and wd.fmt_value(True) == "True"
+    # manifest and configuration: exact, never rounded, never in exponent form
+    assert wd.fmt_exact(1e-5) == "0.00001"
+    assert wd.fmt_exact(0.1) == "0.1"
+    assert wd.fmt_exact(-2.5) == "−2.5"
+    assert wd.fmt_exact(1800.0) == "1800"
+
+
+def test_data_quality_sentences_name_their_channel_first() -> None:
+    assert wd.gap_quality_sentence("gnss", 3, 0.5, 1.25) == (
+        "gnss: 3 gap(s) longer than its availability window 0.50 s, the longest 1.3 s."
+    )
+    assert wd.spat_stopped_sentence(20 * NS, 0, 10.0, 2.0) == (
+        "spat: the SPaT stream stopped at 20.0 s, 10.0 s before the log ended."
     )
