@@ -4,9 +4,10 @@
 never a drive log.
 
 - :mod:`reports.html`: the self-contained HTML audit and incident report
-  (``render_report(result) -> str``, ``write_report(result, path) -> Path``), with its words
-  in :mod:`reports.narrative`, its numbers' formatting in :mod:`reports.format` and its
-  figures in :mod:`reports.figures`;
+  (``render_report(result) -> str``, ``write_report(result, path) -> Path``), its narrative
+  and tables laid out by :mod:`reports.narrative` and :mod:`reports.format` and its figures
+  in :mod:`reports.figures`. Every sentence and every shown number of every page and of the
+  Rerun text events comes from the core's one wording engine, :mod:`erl_audit.wording`;
 - :mod:`reports.fleet_html`: the fleet index and sweep pages;
 - :mod:`reports.page`: the page frame all of them share (one stylesheet, one script, one
   CSP; jinja templates in ``templates/``);
