@@ -20,6 +20,7 @@ from erl_audit.app.outdir import write_text_atomic
 from erl_audit.app.terminal import cell
 from erl_audit.result import FINDING_KINDS, SEVERITY_RANK
 from erl_audit.summary import VERDICT_ORDER, LogSummary, pooled_rates, severity_order
+from erl_audit.wording import fmt_num
 
 #: version of the summary.json layout
 CI_SCHEMA_VERSION = "1"
@@ -107,7 +108,7 @@ def _md(text: str) -> str:
 
 
 def _num(v: float | None) -> str:
-    return "" if v is None else f"{v:.1f}"
+    return "" if v is None else fmt_num(v, 1)  # as the reports show it
 
 
 def summary_markdown(data: Mapping[str, Any], rows: Sequence[LogSummary]) -> str:

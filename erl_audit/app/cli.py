@@ -281,8 +281,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _fmt(v: float | None, spec: str, na: str = "N/A") -> str:
-    return na if v is None else format(v, spec)
+def _fmt(v: float | None, na: str = "N/A") -> str:
+    """A number of the summary table, as the reports show it (the wording engine's formatter,
+    one decimal)."""
+    from erl_audit.wording import fmt_num
+
+    return na if v is None else fmt_num(v, 1)
 
 
 def table_i(rows: Sequence[LogSummary]) -> str:
@@ -303,10 +307,10 @@ def table_i(rows: Sequence[LogSummary]) -> str:
             continue
         red = "" if r.recorded_ran_red is None else "ran red" if r.recorded_ran_red else "no"
         lines.append(
-            f"{name:<{w}} {cell(r.scenario)[:9]:<9} {_fmt(r.trigger_s, '.1f'):>11} "
-            f"{_fmt(r.clearance_m, '.1f'):>16} {_fmt(r.energy_kj, '.1f'):>12}  "
-            f"{cell(r.gated_from):<14} {_fmt(r.recorded_clearance_m, '.1f'):>19} {red:>7} "
-            f"{_fmt(r.recorded_min_gap_m, '.1f', '-'):>11}  {cell(r.verdict)}"
+            f"{name:<{w}} {cell(r.scenario)[:9]:<9} {_fmt(r.trigger_s):>11} "
+            f"{_fmt(r.clearance_m):>16} {_fmt(r.energy_kj):>12}  "
+            f"{cell(r.gated_from):<14} {_fmt(r.recorded_clearance_m):>19} {red:>7} "
+            f"{_fmt(r.recorded_min_gap_m, '-'):>11}  {cell(r.verdict)}"
         )
     lines.append("")
     lines.append(
