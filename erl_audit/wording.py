@@ -21,7 +21,7 @@ import datetime as dt
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from decimal import ROUND_HALF_UP, Context, Decimal
-from typing import Any, Literal
+from typing import Any
 
 from erl_audit.plausibility import boot_clock
 from erl_audit.result import (
@@ -37,7 +37,6 @@ NS = 1_000_000_000
 #: the most decimals the formatter tries before falling back to the float's exact repr
 MAX_DECIMALS = 15
 
-Relation = Literal["<", "<=", ">", ">=", "=="]
 #: enough digits for any float at MAX_DECIMALS (1.8e308 has 309 integer digits)
 _DECIMAL = Context(prec=400)
 
@@ -190,12 +189,6 @@ def fmt_exact(v: object) -> str:
     if not math.isfinite(v):
         return fmt_num(v)
     return _minus(_trim(f"{Decimal(repr(v)):f}"))
-
-
-def compare(value: float, threshold: float, relation: Relation, digits: int = 2) -> str:
-    """ "0.4497 < 0.45": a value, its relation and a threshold, the shown numbers agreeing."""
-    v, t = fmt_pair(value, threshold, digits)
-    return f"{v} {relation.replace('<=', '≤').replace('>=', '≥')} {t}"
 
 
 # --------------------------------------------------------------------------- labels
@@ -465,8 +458,9 @@ def bar_distance_words(dist_to_go_m: float) -> str:
     return f", {fmt_num(abs(dist_to_go_m), 1)} m {side} the stop bar"
 
 
-def _and(parts: Sequence[str]) -> str:
-    return " and ".join(parts)
+def _join(parts: Sequence[str]) -> str:
+    """ "a", "a and b", "a, b and c"."""
+    return parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
 
 
 def confirmed_sentence(head: str, manual: bool, t_ns: int, start_ns: int) -> str:
@@ -480,7 +474,7 @@ def late_sentence(
     return (
         f"{head}; the vehicle revoked eco authority only at {fmt_time(t_ns, start_ns)}, "
         f"{fmt_positive(late_s)} s late"
-        + (f", and {_and(broke)}" if broke else "")
+        + (f", and {_join(broke)}" if broke else "")
         + (f"; {gated}" if gated else "")
         + "."
     )
@@ -488,10 +482,10 @@ def late_sentence(
 
 def required_sentence(head: str, missed: bool, broke: Sequence[str], gated: str) -> str:
     if missed:
-        did = ", but the vehicle kept eco-driving" + (f" and {_and(broke)}" if broke else "")
+        did = ", but the vehicle kept eco-driving" + (f" and {_join(broke)}" if broke else "")
     else:
         did = " (the log has no control channel to show what the vehicle did)" + (
-            f"; the recorded trajectory then {_and(broke)}" if broke else ""
+            f"; the recorded trajectory then {_join(broke)}" if broke else ""
         )
     return (
         f"{head}; eco authority should have been revoked{did}"
@@ -789,10 +783,6 @@ def why_words(revocation: Finding | None) -> str:
     if revocation is None or revocation.attribution is None:
         return "Why: the log gives no attribution for this revocation."
     return f"Why: it was driven by {attribution_sentence(revocation.attribution)}."
-
-
-def _join(parts: Sequence[str]) -> str:
-    return parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
 
 
 def what_it_did(ap: ApproachResult, g_min_m: float, tolerance_s: float, start_ns: int) -> str:

@@ -78,7 +78,6 @@ def test_huge_and_tiny_values_are_shown_exactly_enough() -> None:
 def test_tau_just_below_tau_safe_shows_enough_digits() -> None:
     # 0.4497 rounds to 0.450 at three decimals: the comparison needs a fourth
     assert wd.fmt_pair(0.4497, 0.45, 3) == ("0.4497", "0.45")
-    assert wd.compare(0.4497, 0.45, "<", 3) == "0.4497 < 0.45"
     head = wd.revocation_head(0.4497, 0.45, 12_300_000_000, 0, 80.0, "x")
     assert head.startswith("Trust fell to 0.4497 (< τ_safe 0.45) at t = 12.3 s, 80.0 m before")
     # a clear case keeps the requested precision
