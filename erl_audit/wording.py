@@ -151,14 +151,15 @@ def fmt_span(t0_ns: int, t1_ns: int, start_ns: int, digits: int = 1) -> str:
     return f"{fmt_num(a, digits, [b])}–{fmt_num(b, digits, [a])} s"
 
 
-def fmt_utc(t_ns: int, short: bool = False, suffix: str = " UTC") -> str:
-    """An absolute time: "2024-06-01 12:00:12.300 UTC" (``short``: "12:00:12.300 UTC"); a
-    boot-clock time (no wall time in the log) is "boot clock +12.300 s", never a 1970 date."""
+def fmt_utc(t_ns: int, short: bool = False, suffix: str = " UTC", ms: bool = True) -> str:
+    """An absolute time: "2024-06-01 12:00:12.300 UTC" (``short``: "12:00:12.300 UTC";
+    without ``ms``: to the second, cut, not rounded); a boot-clock time (no wall time in the
+    log) is "boot clock +12.300 s", never a 1970 date."""
     if boot_clock(t_ns):
         return f"{'boot' if short else 'boot clock'} +{fmt_num(t_ns / NS, 3)} s"
     t = dt.datetime.fromtimestamp(t_ns // NS, tz=dt.UTC)
-    ms = (t_ns % NS) // 1_000_000
-    return t.strftime("%H:%M:%S" if short else "%Y-%m-%d %H:%M:%S") + f".{ms:03d}{suffix}"
+    frac = f".{(t_ns % NS) // 1_000_000:03d}" if ms else ""
+    return t.strftime("%H:%M:%S" if short else "%Y-%m-%d %H:%M:%S") + frac + suffix
 
 
 def _wall(t_ns: int, after: str = "") -> str:

@@ -21,6 +21,7 @@ import numpy as np
 import numpy.typing as npt
 from markupsafe import Markup
 
+from erl_audit.wording import fmt_exact, fmt_num
 from reports import svg
 from reports.figures.common import S_TAU, S_TAU_SAFE
 from reports.page import render_page
@@ -86,26 +87,31 @@ def overlay_svg(ov: Overlay) -> str:
     )
     same_bar = ov.tau_safe_old == ov.tau_safe_new
     if ov.tau_safe_new is not None:
-        text = f"τ_safe = {ov.tau_safe_new:g}" if same_bar else f"new τ_safe = {ov.tau_safe_new:g}"
+        new = fmt_exact(ov.tau_safe_new)
+        text = f"τ_safe = {new}" if same_bar else f"new τ_safe = {new}"
         ax.hline(ov.tau_safe_new, S_TAU_SAFE, label=text, text=text)
     if ov.tau_safe_old is not None and not same_bar:
-        ax.hline(ov.tau_safe_old, S_TAU_SAFE_OLD, label=f"old τ_safe = {ov.tau_safe_old:g}")
+        ax.hline(
+            ov.tau_safe_old, S_TAU_SAFE_OLD, label=f"old τ_safe = {fmt_exact(ov.tau_safe_old)}"
+        )
     ax.line(*svg.break_gaps(ov.t_old, ov.tau_old, 1.0), S_TAU_OLD, label="old τ")
     ax.line(*svg.break_gaps(ov.t_new, ov.tau_new, 1.0), S_TAU, label="new τ")
+    both = [x for x in (ov.revocation_old_s, ov.revocation_new_s) if x is not None]
     for which, at, t, tau, style, shape in (
         ("old", ov.revocation_old_s, ov.t_old, ov.tau_old, S_REV_OLD, "square"),
         ("new", ov.revocation_new_s, ov.t_new, ov.tau_new, S_REV_NEW, "diamond"),
     ):
         if at is None:
             continue
+        shown = fmt_num(at, 1, both)  # old and new read apart when they differ
         ax.vline(at, style, label=f"{which} revocation")
         ax.marker(
             at,
             _tau_at(t, tau, at),
             shape=shape,
             fill=style.stroke,
-            title=f"{which} audit: first recomputed revocation at {at:.1f} s",
-            text=f"{which} {at:.1f} s",
+            title=f"{which} audit: first recomputed revocation at {shown} s",
+            text=f"{which} {shown} s",
             elem_id=f"{ov.elem_id}-rev-{which}",
         )
     if np.array_equal(ov.t_old, ov.t_new) and np.array_equal(

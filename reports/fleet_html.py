@@ -129,7 +129,7 @@ def _log_row(r: LogSummary, kinds: Sequence[str]) -> dict[str, Any]:
         "vrank": VERDICT_ORDER.get(r.verdict, 9),
         "name": Path(r.path).name,
         "href": _href(r.key, main),
-        "start": "—" if r.start_ns is None else wd.fmt_utc(r.start_ns, suffix=""),
+        "start": "—" if r.start_ns is None else wd.fmt_utc(r.start_ns, suffix="", ms=False),
         "start_v": "" if r.start_ns is None else str(r.start_ns),
         "counts": [r.count(k) for k in kinds],
         "min_tau": _num(r.min_tau, 2),

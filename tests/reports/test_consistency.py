@@ -471,8 +471,7 @@ def check_index(c: Counter, out: Path) -> None:
             elif title.endswith("|start (UTC)"):
                 when = must(re.match(r"(\S+) (\S+)", text_of(cell)))
                 t = utc_ns(when.group(1), when.group(2))
-                ms = 1_000_000
-                c.check(t == int(first["start_ns"]) // ms * ms, f"{key}: start {when.group(0)}")
+                c.check(t == int(first["start_ns"]) // NS * NS, f"{key}: start {when.group(0)}")
             elif title.endswith("|verdict"):
                 c.check(shown == first["verdict"], f"{key}: verdict")
             del v
