@@ -42,6 +42,9 @@ def test_index_shows_the_recorded_outcome_beside_the_gated_one() -> None:
     cells = _cells(page, "S3_eco_only")
     # S3 eco_only ran the red and came to rest 104.9 m past the bar (DESIGN Table I, recorded)
     assert "−104.9" in cells and "ran red" in cells
+    # the tooltip of the outcome cells says both, labelled, in the wording engine's words
+    tip = f"ERL-gated (counterfactual): clearance +{s3.clearance_m:.1f} m"  # type: ignore[attr-defined]
+    assert f'title="recorded: clearance −104.9 m, ran red; {tip}"' in page
     assert any(c.startswith(f"{s3.clearance_m:.1f}") and "(counterfactual)" in c for c in cells)  # type: ignore[attr-defined]
 
 
