@@ -17,11 +17,13 @@ and the shown ``number`` beside it.
 
 from __future__ import annotations
 
+import datetime as dt
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from decimal import ROUND_HALF_UP, Context, Decimal
-from typing import Any, Literal
+from typing import Any
 
+from erl_audit.plausibility import boot_clock
 from erl_audit.result import (
     ApproachResult,
     Attribution,
@@ -35,7 +37,6 @@ NS = 1_000_000_000
 #: the most decimals the formatter tries before falling back to the float's exact repr
 MAX_DECIMALS = 15
 
-Relation = Literal["<", "<=", ">", ">=", "=="]
 #: enough digits for any float at MAX_DECIMALS (1.8e308 has 309 integer digits)
 _DECIMAL = Context(prec=400)
 
@@ -83,7 +84,12 @@ def fmt_num(value: float | None, digits: int = 2, against: Iterable[float] = ())
     if math.isinf(value):
         return "∞" if value > 0 else "−∞"
     d = decimals_for(value, against, digits)
-    return repr(float(value)) if d is None else _round(value, d)
+    return _minus(repr(float(value)) if d is None else _round(value, d))
+
+
+def _minus(s: str) -> str:
+    """A negative number with the minus sign U+2212 ("−3.0"), as every shown number has."""
+    return "−" + s[1:] if s.startswith("-") else s
 
 
 def fmt_threshold(threshold: float, value: float | None = None, digits: int = 2) -> str:
@@ -92,9 +98,9 @@ def fmt_threshold(threshold: float, value: float | None = None, digits: int = 2)
     if math.isinf(threshold) or math.isnan(threshold):
         return fmt_num(threshold)
     if value is None or not math.isfinite(value):
-        return _trim(_round(threshold, max(digits, 0)))
+        return _minus(_trim(_round(threshold, max(digits, 0))))
     d = decimals_for(value, [threshold], digits)
-    return repr(float(threshold)) if d is None else _trim(_round(threshold, d))
+    return _minus(repr(float(threshold)) if d is None else _trim(_round(threshold, d)))
 
 
 def fmt_pair(value: float, threshold: float, digits: int = 2) -> tuple[str, str]:
@@ -145,10 +151,45 @@ def fmt_span(t0_ns: int, t1_ns: int, start_ns: int, digits: int = 1) -> str:
     return f"{fmt_num(a, digits, [b])}–{fmt_num(b, digits, [a])} s"
 
 
-def compare(value: float, threshold: float, relation: Relation, digits: int = 2) -> str:
-    """ "0.4497 < 0.45": a value, its relation and a threshold, the shown numbers agreeing."""
-    v, t = fmt_pair(value, threshold, digits)
-    return f"{v} {relation.replace('<=', '≤').replace('>=', '≥')} {t}"
+def fmt_utc(t_ns: int, short: bool = False, suffix: str = " UTC", ms: bool = True) -> str:
+    """An absolute time: "2024-06-01 12:00:12.300 UTC" (``short``: "12:00:12.300 UTC";
+    without ``ms``: to the second, cut, not rounded); a boot-clock time (no wall time in the
+    log) is "boot clock +12.300 s", never a 1970 date."""
+    if boot_clock(t_ns):
+        return f"{'boot' if short else 'boot clock'} +{fmt_num(t_ns / NS, 3)} s"
+    t = dt.datetime.fromtimestamp(t_ns // NS, tz=dt.UTC)
+    frac = f".{(t_ns % NS) // 1_000_000:03d}" if ms else ""
+    return t.strftime("%H:%M:%S" if short else "%Y-%m-%d %H:%M:%S") + frac + suffix
+
+
+def _wall(t_ns: int, after: str = "") -> str:
+    """ " (2024-06-01 12:00:12.300 UTC)" beside a log time; nothing on a boot clock (the log
+    time already says it all)."""
+    return "" if boot_clock(t_ns) else f" ({fmt_utc(t_ns)}{after})"
+
+
+def fmt_value(v: object) -> str:
+    """An evidence value for a person: a number to three significant digits and at least one
+    decimal (so −104.9 stays −104.9, as the sentences show it; never in exponent form),
+    anything else as it is."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return str(v)
+    if isinstance(v, int):
+        return _minus(str(v))
+    if not math.isfinite(v) or v == 0:
+        return fmt_num(v, 0)
+    d = min(max(2 - math.floor(math.log10(abs(v))), 1), MAX_DECIMALS)
+    return _minus(_trim(_round(v, d)))
+
+
+def fmt_exact(v: object) -> str:
+    """A configuration or manifest value as it is (a float in its shortest exact decimal
+    form, never rounded: the manifest is for reproducing the audit)."""
+    if isinstance(v, bool) or not isinstance(v, float):
+        return str(v)
+    if not math.isfinite(v):
+        return fmt_num(v)
+    return _minus(_trim(f"{Decimal(repr(v)):f}"))
 
 
 # --------------------------------------------------------------------------- labels
@@ -192,6 +233,13 @@ def signal_words(choice: SignalChoice) -> str:
     if choice.group is None or choice.chosen_by == "no_spat":
         return f"no signal audited ({how})"
     return f"signal group {choice.group} ({how})"
+
+
+def audited_signal_words(choice: SignalChoice) -> str:
+    """ "the audited signal is signal group 3 (the stop bar's signal group)", or "no signal
+    audited (no SPaT channel)"."""
+    words = signal_words(choice)
+    return words if words.startswith("no signal") else f"the audited signal is {words}"
 
 
 # --------------------------------------------------------------------------- attribution
@@ -277,7 +325,7 @@ def attribution_sentence(att: Attribution) -> str:
     c: Component = att.component
     head = f"{COMPONENT_WORDS[c]} ({SOURCE_WORDS[att.source]}: {attribution_detail(att)})"
     if not att.shares_before or not att.parts_m:
-        return f"{head}; {fmt_pct(att.shares[c])} of r̄"
+        return f"{head}, {fmt_pct(att.shares[c])} of r̄ at the onset"
     w = fmt_num(att.window_s, 0, [])
     p0, p1 = att.parts_before_m[c], att.parts_m[c]
     s0, s1 = att.shares_before[c], att.shares[c]
@@ -332,31 +380,43 @@ def gated_outcome_words(recorded: DriveMetrics, gated: DriveMetrics | None) -> s
     return (
         f"the ERL-gated vehicle would have {where} using "
         f"{fmt_num(gated.energy_traction_kj, 1)} kJ (recorded: clearance "
-        f"{fmt_m(recorded.clearance_m)}, {fmt_num(recorded.energy_traction_kj, 1)} kJ)"
+        f"{fmt_signed(recorded.clearance_m)}, {fmt_num(recorded.energy_traction_kj, 1)} kJ)"
     )
 
 
 def recorded_outcome_words(
     clearance_m: float | None, ran_red: bool | None, min_gap_m: float | None
 ) -> str:
-    """The recorded drive's outcome, labelled ("recorded: clearance −104.9 m, ran red")."""
-    bits = [f"clearance {fmt_signed(clearance_m)}"]
+    """The recorded drive's outcome, labelled ("recorded: clearance −104.9 m, ran red"); empty
+    when there is nothing to say (no stop bar, no red, no lead)."""
+    bits = [] if clearance_m is None else [f"clearance {fmt_signed(clearance_m)}"]
     if ran_red:
         bits.append("ran red")
     if min_gap_m is not None and math.isfinite(min_gap_m):
         bits.append(f"min gap {fmt_num(min_gap_m, 1)} m")
-    return "recorded: " + ", ".join(bits)
+    return "recorded: " + ", ".join(bits) if bits else ""
+
+
+def recorded_hazard_words(ran_red: bool, hazard: bool, min_gap_m: float | None) -> str:
+    """The fleet index's recorded-hazard cell: "ran red", or the gap below g_min ("gap
+    2.4 m"), or nothing."""
+    if ran_red:
+        return "ran red"
+    return f"gap {fmt_num(min_gap_m, 1)} m" if hazard and min_gap_m is not None else ""
 
 
 def fleet_outcome_tooltip(row: Mapping[str, Any]) -> str:
     """The fleet index's tooltip for a ``logs.parquet`` row: the recorded outcome beside the
-    gated one, each labelled."""
+    gated one, each labelled (empty without a stop bar, a red or a lead to speak of)."""
     rec = recorded_outcome_words(
         row.get("recorded_clearance_m"), row.get("recorded_ran_red"), row.get("recorded_min_gap_m")
     )
+    gated = row.get("gated_clearance_m")
+    if gated is None:
+        return rec
     src = row.get("gated_from")
     label = "ERL-gated (counterfactual)" if src == "counterfactual" else "ERL-gated (= recorded)"
-    return f"{rec}; {label}: clearance {fmt_signed(row.get('gated_clearance_m'))}"
+    return "; ".join(x for x in (rec, f"{label}: clearance {fmt_signed(gated)}") if x)
 
 
 # --------------------------------------------------------------------------- findings
@@ -383,21 +443,25 @@ def revocation_head(
 ) -> str:
     """ "Trust fell to 0.4497 (< τ_safe 0.45) at t = 12.3 s, 80 m before the stop bar, driven
     by …"."""
-    v, t = fmt_pair(tau, tau_safe, 3)
-    if dist_to_go_m is None or not math.isfinite(dist_to_go_m):
-        where = ""
-    elif dist_to_go_m > 0:
-        where = f", {fmt_num(dist_to_go_m, 0, [0.0])} m before the stop bar"
-    else:
-        where = f", {fmt_num(-dist_to_go_m, 0)} m past the stop bar"
+    v, t = fmt_pair(tau, tau_safe, 2)
+    where = "" if dist_to_go_m is None else bar_distance_words(dist_to_go_m)
     return (
         f"Trust fell to {v} (< τ_safe {t}) at t = {fmt_time(t_ns, start_ns)}{where}, "
         f"driven by {why}"
     )
 
 
-def _and(parts: Sequence[str]) -> str:
-    return " and ".join(parts)
+def bar_distance_words(dist_to_go_m: float) -> str:
+    """ ", 39.8 m before the stop bar" (or "past"); nothing when the distance is unknown."""
+    if not math.isfinite(dist_to_go_m):
+        return ""
+    side = "before" if dist_to_go_m >= 0 else "past"
+    return f", {fmt_num(abs(dist_to_go_m), 1)} m {side} the stop bar"
+
+
+def _join(parts: Sequence[str]) -> str:
+    """ "a", "a and b", "a, b and c"."""
+    return parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
 
 
 def confirmed_sentence(head: str, manual: bool, t_ns: int, start_ns: int) -> str:
@@ -411,7 +475,7 @@ def late_sentence(
     return (
         f"{head}; the vehicle revoked eco authority only at {fmt_time(t_ns, start_ns)}, "
         f"{fmt_positive(late_s)} s late"
-        + (f", and {_and(broke)}" if broke else "")
+        + (f", and {_join(broke)}" if broke else "")
         + (f"; {gated}" if gated else "")
         + "."
     )
@@ -419,10 +483,10 @@ def late_sentence(
 
 def required_sentence(head: str, missed: bool, broke: Sequence[str], gated: str) -> str:
     if missed:
-        did = ", but the vehicle kept eco-driving" + (f" and {_and(broke)}" if broke else "")
+        did = ", but the vehicle kept eco-driving" + (f" and {_join(broke)}" if broke else "")
     else:
         did = " (the log has no control channel to show what the vehicle did)" + (
-            f"; the recorded trajectory then {_and(broke)}" if broke else ""
+            f"; the recorded trajectory then {_join(broke)}" if broke else ""
         )
     return (
         f"{head}; eco authority should have been revoked{did}"
@@ -558,31 +622,39 @@ def mode_words(source: str, eco: bool, recorded_mode: str | None) -> str:
     }.get(recorded_mode or "", "in an unknown mode")
 
 
+def _quality(channel: str, what: str) -> str:
+    """A data-quality sentence names its channel first: "gnss: 3 gap(s) …"."""
+    return f"{channel}: {what}."
+
+
 def gap_quality_sentence(channel: str, count: int, max_age_s: float, longest_s: float) -> str:
-    return (
-        f"{channel}: {count} gap(s) longer than its availability window "
-        f"{fmt_num(max_age_s, 2, [longest_s])} s, the longest {fmt_num(longest_s, 1, [max_age_s])} s."
+    window, longest = fmt_num(max_age_s, 2, [longest_s]), fmt_num(longest_s, 1, [max_age_s])
+    return _quality(
+        channel,
+        f"{count} gap(s) longer than its availability window {window} s, the longest {longest} s",
     )
 
 
 def invalid_quality_sentence(
     channel: str, count: int, stretches: int, t0_ns: int, start_ns: int
 ) -> str:
-    return (
-        f"{channel}: {count} sample(s) flagged invalid (no fix), in {stretches} stretch(es) "
-        f"from {fmt_time(t0_ns, start_ns)}."
+    when = fmt_time(t0_ns, start_ns)
+    return _quality(
+        channel,
+        f"{count} sample(s) flagged invalid (no fix), in {stretches} stretch(es) from {when}",
     )
 
 
 def spat_stopped_sentence(t_ns: int, start_ns: int, silent_s: float, stale_after_s: float) -> str:
-    return (
-        f"spat: the SPaT stream stopped at {fmt_time(t_ns, start_ns)}, "
-        f"{fmt_num(silent_s, 1, [stale_after_s])} s before the log ended."
+    silent = fmt_num(silent_s, 1, [stale_after_s])
+    return _quality(
+        "spat",
+        f"the SPaT stream stopped at {fmt_time(t_ns, start_ns)}, {silent} s before the log ended",
     )
 
 
 def configuration_sentence(kappa: float, ln_1_over_tau_safe: float) -> str:
-    k, need = fmt_pair(kappa, ln_1_over_tau_safe, 2)
+    k, need = fmt_num(kappa, 2, [ln_1_over_tau_safe]), fmt_num(ln_1_over_tau_safe, 2, [kappa])
     return (
         f"The blackout penalty κ = {k} is below ln(1/τ_safe) = {need}: a total loss of external "
         "sensing alone never revokes eco authority, and after a long drift the penalty can even "
@@ -591,24 +663,51 @@ def configuration_sentence(kappa: float, ln_1_over_tau_safe: float) -> str:
 
 
 def verdict_line(verdict: str, findings: Sequence[Finding]) -> str:
-    """The verdict box's sentence, naming what decided it: "FAIL: 2 critical findings
-    (missed_revocation, recorded_hazard)"; PASS says nothing above minor was found."""
+    """The verdict box's sentence beside the verdict word, naming what decided it: "2 critical
+    findings (missed_revocation, recorded_hazard)." for FAIL; PASS says nothing above minor
+    was found."""
     if verdict == "PASS":
-        return "PASS: no major or critical finding."
+        return "No major or critical finding."
     sev = "critical" if verdict == "FAIL" else "major"
     hits = [f for f in findings if f.severity == sev]
     kinds = ", ".join(dict.fromkeys(f.kind for f in hits))
     n = len(hits)
-    return f"{verdict}: {n} {sev} finding{'s' if n != 1 else ''} ({kinds})."
+    return f"{n} {sev} finding{'s' if n != 1 else ''} ({kinds})."
 
 
 def finding_event_text(f: Finding) -> str:
-    """A finding as a Rerun text event: "[critical] missed_revocation (approach 1): …"."""
-    return f"[{f.severity}] {f.kind} ({approach_label(f.approach)}): {f.sentence}"
+    """A finding as a Rerun text event: "missed_revocation (critical, approach 1): …"."""
+    return f"{f.kind} ({f.severity}, {approach_label(f.approach)}): {f.sentence}"
+
+
+OUTCOME_WORDS: dict[str, str] = {
+    "confirmed": "confirmed revocation",
+    "missed": "missed revocation",
+    "late": "late revocation",
+    "required": "revocation required (no control channel to compare with)",
+    "none": "no revocation needed",
+}
+
+
+def evidence_words(f: Finding) -> str:
+    """A finding's evidence as one line: "tau = 0.44; tau_safe = 0.45; driven by semantic /
+    timing_mismatch (positional 10 %, semantic 87 %, interaction 3 %)"."""
+    bits = [f"{k} = {fmt_value(v)}" for k, v in f.evidence.items()]
+    if f.attribution is not None:
+        a = f.attribution
+        shown = [s for s in a.shares.values() if math.isfinite(s)]
+        shares = ", ".join(
+            f"{k} {fmt_pct(v, 0, [o for o in shown if o != v])}"
+            for k, v in a.shares.items()
+            if math.isfinite(v)
+        )
+        bits.append(f"driven by {a.component} / {a.source} ({shares})")
+    return "; ".join(bits)
 
 
 def approach_heading(ap: ApproachResult) -> str:
-    """ "Approach 1 — stop bar at 250.0 m, signal group 3 (the stop bar's signal group)"."""
+    """ "Approach 1 — stop bar at 250.0 m, signal group 3" (how the group was chosen is the
+    narrative's first sentence)."""
     bar = ap.stop_bar
     if bar is None:
         return f"Approach {ap.number} — no stop bar"
@@ -622,7 +721,8 @@ def approach_heading(ap: ApproachResult) -> str:
         if name
         else f"stop bar at {fmt_num(bar.s_m, 1)} m"
     ]
-    bits.append(signal_words(ap.signal))
+    if ap.signal.group is not None and ap.signal.chosen_by != "no_spat":
+        bits.append(f"signal group {ap.signal.group}")
     return f"Approach {ap.number} — " + ", ".join(bits)
 
 
@@ -655,10 +755,7 @@ def what_happened(
     ev = {} if revocation is None else revocation.evidence
     tau = ev.get("tau")
     togo = ev.get("dist_to_go_m")
-    where = ""
-    if isinstance(togo, float) and math.isfinite(togo):
-        side = "before" if togo >= 0 else "past"
-        where = f", {fmt_num(abs(togo), 1)} m {side} the stop bar"
+    where = bar_distance_words(togo) if isinstance(togo, float) else ""
     tau_words = ""
     if isinstance(tau, float):
         v, t = fmt_pair(tau, tau_safe, 2)
@@ -667,7 +764,7 @@ def what_happened(
         t = fmt_threshold(tau_safe)
     out = (
         f"What happened: trust τ fell below τ_safe = {t} at {fmt_time(ap.revocation_ns, start_ns)}"
-        f"{where}{tau_words}, so the ERL gate revokes eco authority there"
+        f"{_wall(ap.revocation_ns)}{where}{tau_words}, so the ERL gate revokes eco authority there"
     )
     if ap.trigger_ns is None:
         out += (
@@ -689,10 +786,6 @@ def why_words(revocation: Finding | None) -> str:
     return f"Why: it was driven by {attribution_sentence(revocation.attribution)}."
 
 
-def _join(parts: Sequence[str]) -> str:
-    return parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
-
-
 def what_it_did(ap: ApproachResult, g_min_m: float, tolerance_s: float, start_ns: int) -> str:
     """The narrative's "What the vehicle did" sentence (the recorded drive)."""
     rec = ap.recorded
@@ -700,22 +793,21 @@ def what_it_did(ap: ApproachResult, g_min_m: float, tolerance_s: float, start_ns
     rr = ap.recorded_revocation_ns
     if ap.revocation_ns is not None:
         if ap.outcome == "missed":
-            did.append("kept eco authority past the revocation point — a missed revocation")
+            did.append("kept eco authority past the revocation point (a missed revocation)")
         elif ap.outcome == "late" and rr is not None:
             late = seconds(rr, start_ns) - seconds(ap.revocation_ns, start_ns)
             did.append(
-                f"revoked only at {fmt_time(rr, start_ns)}, {fmt_positive(late)} s late — a late "
-                "revocation"
+                f"revoked only at {fmt_time(rr, start_ns)} ({fmt_positive(late)} s late: a late "
+                "revocation)"
             )
         elif ap.outcome == "confirmed" and rr is not None:
             did.append(
-                f"revoked at {fmt_time(rr, start_ns)}, within the {fmt_threshold(tolerance_s)} s "
-                "tolerance — a confirmed revocation"
+                f"revoked at {fmt_time(rr, start_ns)} (within the {fmt_threshold(tolerance_s)} s "
+                "tolerance: a confirmed revocation)"
             )
         elif ap.outcome == "required":
             did.append(
-                "left no control channel, so whether it revoked is unknown — the revocation was "
-                "required"
+                "left no control channel to show whether it revoked (the revocation was required)"
             )
     elif rr is not None:
         did.append(
@@ -725,7 +817,7 @@ def what_it_did(ap: ApproachResult, g_min_m: float, tolerance_s: float, start_ns
         did.append("ran the red light")
     if rec.min_gap_m is not None and rec.min_gap_m < g_min_m:
         gap, g = fmt_pair(rec.min_gap_m, g_min_m, 1)
-        did.append(f"closed to {gap} m of the lead, below g_min = {g} m")
+        did.append(f"closed to {gap} m of the lead (below g_min = {g} m)")
     did.append(rest_words(rec))
     return (
         f"What the vehicle did: it {_join(did)}, using {fmt_num(rec.energy_traction_kj, 1)} kJ of "
@@ -795,7 +887,9 @@ def approach_narrative(
     rf = revocation_finding(ap.index, findings)
     parts = [
         f"From {fmt_time(ap.t_start_ns, start_ns)} to {fmt_time(ap.t_end_ns, start_ns)} after "
-        "the log start; the audited signal: " + signal_words(ap.signal) + ".",
+        f"the log start{_wall(ap.t_start_ns, ' onwards')}; "
+        + audited_signal_words(ap.signal)
+        + ".",
         what_happened(ap, rf, tau_safe, start_ns),
         why_words(rf) if ap.revocation_ns is not None else "",
         what_it_did(ap, g_min_m, tolerance_s, start_ns),
