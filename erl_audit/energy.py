@@ -19,6 +19,7 @@ import numpy.typing as npt
 
 from erl_audit.config import AuditConfig
 from erl_audit.model import DriveLog
+from erl_audit.numbers import count_words
 from erl_audit.smoothing import SMOOTH_WINDOW_S, local_linear_fit
 
 __all__ = [
@@ -57,7 +58,7 @@ def acceleration(t_ns: I64, u: F64, given: F64 | None) -> tuple[F64, str]:
         return np.asarray(given, dtype=np.float64), "the log's odometry accel_mps2"
     k = int((~fin).sum())
     return np.where(fin, given, slope), (
-        f"the log's odometry accel_mps2; {k} missing value(s) from {SPEED_DERIVATIVE}"
+        f"the log's odometry accel_mps2; {count_words(k, 'missing value')} from {SPEED_DERIVATIVE}"
     )
 
 

@@ -22,6 +22,7 @@ if TYPE_CHECKING:  # pandas is imported only where a DataFrame is made (start-up
 
 from erl_audit import plausibility
 from erl_audit.errors import ChannelSchemaError, InputError, MissingChannelError
+from erl_audit.numbers import count_words
 
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
@@ -381,7 +382,7 @@ def _drop_time_outliers(tables: dict[str, Table], issues: list[QualityIssue]) ->
                     name,
                     "implausible_time",
                     n_bad,
-                    f"{n_bad} sample(s) with implausible timestamps (t_ns {int(bad.min())} to "
+                    f"{count_words(n_bad, 'sample')} with implausible timestamps (t_ns {int(bad.min())} to "
                     f"{int(bad.max())}: beyond ±2^62 ns, or over {limit / 1e9:g} s away from "
                     "the rest of the log) dropped",
                     severity="major",
@@ -461,7 +462,7 @@ def _implausible_magnitudes(
                         spec.name,
                         "implausible_value",
                         k,
-                        f"{k} {c.name} value(s) beyond ±{MAX_MAGNITUDE:g} treated as non-finite",
+                        f"{count_words(k, c.name + ' value')} beyond ±{MAX_MAGNITUDE:g} treated as non-finite",
                         severity="major",
                     )
                 )
@@ -516,7 +517,10 @@ def _validate(spec: ChannelSpec, cols: dict[str, np.ndarray], issues: list[Quali
     if n_bad:
         issues.append(
             QualityIssue(
-                name, "non_finite", n_bad, f"{n_bad} row(s) with non-finite values dropped"
+                name,
+                "non_finite",
+                n_bad,
+                f"{count_words(n_bad, 'row')} with non-finite values dropped",
             )
         )
         out = {k: v[keep] for k, v in out.items()}
@@ -547,7 +551,7 @@ def _validate(spec: ChannelSpec, cols: dict[str, np.ndarray], issues: list[Quali
                         name,
                         "unknown_value",
                         k,
-                        f"{k} {what} value(s) not in {allowed} read as {fallback!r}",
+                        f"{count_words(k, what + ' value')} not in {allowed} read as {fallback!r}",
                     )
                 )
                 out[col] = np.where(unknown, fallback, out[col])
@@ -559,7 +563,10 @@ def _validate(spec: ChannelSpec, cols: dict[str, np.ndarray], issues: list[Quali
         out = {k: v[order] for k, v in out.items()}
         issues.append(
             QualityIssue(
-                name, "unsorted", backwards, f"{backwards} backwards timestamp step(s); rows sorted"
+                name,
+                "unsorted",
+                backwards,
+                f"{count_words(backwards, 'backwards timestamp step')}; rows sorted",
             )
         )
     t = out["t_ns"]
@@ -583,7 +590,10 @@ def _validate(spec: ChannelSpec, cols: dict[str, np.ndarray], issues: list[Quali
     if n_dup:
         issues.append(
             QualityIssue(
-                name, "duplicate", n_dup, f"{n_dup} duplicate timestamp(s) dropped (first kept)"
+                name,
+                "duplicate",
+                n_dup,
+                f"{count_words(n_dup, 'duplicate timestamp')} dropped (first kept)",
             )
         )
         out = {k: v[dup_keep] for k, v in out.items()}

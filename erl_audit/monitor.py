@@ -15,6 +15,7 @@ import numpy.typing as npt
 from erl_audit.config import AuditConfig
 from erl_audit.errors import InputError
 from erl_audit.model import EXTERNAL_SENSORS, NO_TIME, DriveLog, Plan, StopBar, Table
+from erl_audit.numbers import count_words
 from erl_audit.signals import SignalView
 
 if TYPE_CHECKING:
@@ -86,7 +87,7 @@ def check_tick_budget(log: DriveLog, n_ticks: int, n_samples: int, config: Audit
         span_s = (n_ticks - 1) * config.dt_s
         raise InputError(
             f"Log {log.meta.log_id!r} spans {span_s:.6g} s of odometry/belief time with only "
-            f"{n_samples} sample(s): {n_ticks} ticks of {config.dt_s:g} s would exceed the "
+            f"{count_words(n_samples, 'sample')}: {n_ticks} ticks of {config.dt_s:g} s would exceed the "
             f"limit of {budget} (max({MIN_TICK_BUDGET}, {TICKS_PER_SAMPLE} per sample)); "
             "its timestamps are implausible, or dt_s is too small for it."
         )

@@ -24,6 +24,7 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 
+from erl_audit.numbers import count_words, fmt_num
 from erl_audit.smoothing import SMOOTH_WINDOW_S, local_linear_fit
 
 F64 = npt.NDArray[np.float64]
@@ -149,11 +150,12 @@ def check_channel(
             k = int(bad.sum())
             worst = float(np.nanmax(np.abs(v[bad])))
             a, b = _span(t, bad)
-            what = "row(s) dropped" if required else "value(s) ignored"
+            what = "rows dropped" if required else "values ignored"
             add(
                 "implausible",
                 k,
-                f"{k} {col} sample(s) {beyond} (up to {worst:.1f} {unit}): {what}",
+                f"{count_words(k, col + ' sample')} {beyond} (up to {fmt_num(worst, 1, [limit])} {unit}): "
+                f"{what}",
                 a,
                 b,
                 severity_of(k / n),
@@ -190,7 +192,7 @@ def check_channel(
         add(
             "implausible",
             k,
-            f"{k} fix(es) more than {FAR_FIX_M / 1e3:g} km from the rest of the channel: rows "
+            f"{count_words(k, 'fix', 'fixes')} more than {FAR_FIX_M / 1e3:g} km from the rest of the channel: rows "
             "dropped",
             a,
             b,
@@ -211,7 +213,7 @@ def check_channel(
             add(
                 "implausible",
                 k,
-                f"{k} {col} value(s) more than {MAX_END_OFFSET_S / 3600:g} h from their message, "
+                f"{count_words(k, col + ' value')} more than {MAX_END_OFFSET_S / 3600:g} h from their message, "
                 f"read as unknown{_unit_hint(end[bad], t[bad])}",
                 a,
                 b,
@@ -240,8 +242,8 @@ def _speed_jumps(t: I64, u: F64, add: AddIssue) -> None:
     add(
         "implausible",
         k,
-        f"{k} sample(s) where the speed changes faster than ±{MAX_ACCEL_MPS2:g} m/s² (up to "
-        f"{float(np.max(np.abs(slope))):.1f} m/s², smoothed over {SMOOTH_WINDOW_S:g} s): not a "
+        f"{count_words(k, 'sample')} where the speed changes faster than ±{MAX_ACCEL_MPS2:g} m/s² "
+        f"(up to {fmt_num(float(np.max(np.abs(slope))), 1, [MAX_ACCEL_MPS2])} m/s², smoothed over {SMOOTH_WINDOW_S:g} s): not a "
         "vehicle's motion (a stop or a start missing from the record?)",
         a,
         b,
@@ -292,8 +294,9 @@ def check_times(
     add(
         "gap",
         len(big),
-        f"{len(big)} gap(s) longer than {limit / NS:.2f} s ({GAP_FACTOR:g}× its median interval), "
-        f"the longest {longest / NS:.1f} s, {total / NS:.1f} s in all",
+        f"{count_words(len(big), 'gap')} longer than {fmt_num(limit / NS, 2)} s ({GAP_FACTOR:g}× its "
+        f"median interval), the longest {fmt_num(longest / NS, 1, [limit / NS])} s, "
+        f"{fmt_num(total / NS, 1)} s in all",
         int(t[big[0]]),
         int(t[big[-1] + 1]),
         severity_of(total / span if span > 0 else 1.0),

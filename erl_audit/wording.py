@@ -19,10 +19,26 @@ from __future__ import annotations
 
 import datetime as dt
 import math
-from collections.abc import Iterable, Mapping, Sequence
-from decimal import ROUND_HALF_UP, Context, Decimal
+from collections.abc import Mapping, Sequence
+from decimal import Decimal
 from typing import Any
 
+from erl_audit.numbers import (  # the formatter, re-exported: callers word through here
+    MAX_DECIMALS as MAX_DECIMALS,
+)
+from erl_audit.numbers import (
+    _minus,
+    _round,
+    _trim,
+)
+from erl_audit.numbers import count_words as count_words
+from erl_audit.numbers import fmt_m as fmt_m
+from erl_audit.numbers import fmt_num as fmt_num
+from erl_audit.numbers import fmt_pair as fmt_pair
+from erl_audit.numbers import fmt_pct as fmt_pct
+from erl_audit.numbers import fmt_positive as fmt_positive
+from erl_audit.numbers import fmt_signed as fmt_signed
+from erl_audit.numbers import fmt_threshold as fmt_threshold
 from erl_audit.plausibility import boot_clock
 from erl_audit.result import (
     ApproachResult,
@@ -34,104 +50,6 @@ from erl_audit.result import (
 )
 
 NS = 1_000_000_000
-#: the most decimals the formatter tries before falling back to the float's exact repr
-MAX_DECIMALS = 15
-
-#: enough digits for any float at MAX_DECIMALS (1.8e308 has 309 integer digits)
-_DECIMAL = Context(prec=400)
-
-# --------------------------------------------------------------------------- numbers
-
-
-def _round(v: float, decimals: int) -> str:
-    """``v`` with ``decimals`` decimals, rounded half away from zero on its shortest repr."""
-    q = Decimal(repr(float(v))).quantize(
-        Decimal(1).scaleb(-decimals), rounding=ROUND_HALF_UP, context=_DECIMAL
-    )
-    s = f"{q:f}"
-    return "0" + s[2:] if s.startswith("-0") and Decimal(s) == 0 else s
-
-
-def _sign(x: float) -> int:
-    return (x > 0) - (x < 0)
-
-
-def _trim(s: str) -> str:
-    """Trailing zeros off a decimal string (its value unchanged): "0.4500" → "0.45"."""
-    if "." not in s or "e" in s.lower():
-        return s
-    s = s.rstrip("0").rstrip(".")
-    return "0" if s in ("-0", "") else s
-
-
-def decimals_for(value: float, others: Iterable[float], digits: int = 2) -> int | None:
-    """The fewest decimals ≥ ``digits`` at which ``value`` and each of ``others``, rounded,
-    order as the exact values do (None: not within :data:`MAX_DECIMALS`)."""
-    refs = [float(o) for o in others if math.isfinite(o)]
-    for d in range(max(digits, 0), MAX_DECIMALS + 1):
-        sv = float(_round(value, d))
-        if all(_sign(sv - float(_round(r, d))) == _sign(value - r) for r in refs):
-            return d
-    return None
-
-
-def fmt_num(value: float | None, digits: int = 2, against: Iterable[float] = ()) -> str:
-    """A number for a person: ``digits`` decimals, or more when that is needed so that the
-    shown value compares with each of ``against`` (shown with :func:`fmt_threshold` at the
-    same precision) as the exact values do. NaN or None: "n/a"; ±inf: "∞"."""
-    if value is None or math.isnan(value):
-        return "n/a"
-    if math.isinf(value):
-        return "∞" if value > 0 else "−∞"
-    d = decimals_for(value, against, digits)
-    return _minus(repr(float(value)) if d is None else _round(value, d))
-
-
-def _minus(s: str) -> str:
-    """A negative number with the minus sign U+2212 ("−3.0"), as every shown number has."""
-    return "−" + s[1:] if s.startswith("-") else s
-
-
-def fmt_threshold(threshold: float, value: float | None = None, digits: int = 2) -> str:
-    """A threshold shown beside ``value``: at the precision :func:`fmt_num` gives the value,
-    trailing zeros trimmed (0.45, 5)."""
-    if math.isinf(threshold) or math.isnan(threshold):
-        return fmt_num(threshold)
-    if value is None or not math.isfinite(value):
-        return _minus(_trim(_round(threshold, max(digits, 0))))
-    d = decimals_for(value, [threshold], digits)
-    return _minus(repr(float(threshold)) if d is None else _trim(_round(threshold, d)))
-
-
-def fmt_pair(value: float, threshold: float, digits: int = 2) -> tuple[str, str]:
-    """``value`` and ``threshold`` as shown side by side (their comparison preserved)."""
-    return fmt_num(value, digits, [threshold]), fmt_threshold(threshold, value, digits)
-
-
-def fmt_pct(share: float, digits: int = 0, against: Iterable[float] = ()) -> str:
-    """A share in [0, 1] as a percentage ("40 %"), with as many decimals as it takes for it to
-    compare with each of ``against`` (shares too) as the exact values do."""
-    if math.isnan(share):
-        return "n/a"
-    return f"{fmt_num(100.0 * share, digits, [100.0 * a for a in against])} %"
-
-
-def fmt_signed(value: float | None, digits: int = 1, unit: str = "m") -> str:
-    """A signed quantity ("+12.3 m", "−104.9 m")."""
-    if value is None or math.isnan(value):
-        return "n/a"
-    s = fmt_num(abs(value), digits, [0.0])
-    sign = "+" if value > 0 else "−" if value < 0 else ""
-    return f"{sign}{s} {unit}".rstrip()
-
-
-def fmt_m(value: float | None, digits: int = 1) -> str:
-    return "n/a" if value is None else f"{fmt_num(value, digits)} m"
-
-
-def fmt_positive(value: float, digits: int = 1) -> str:
-    """A positive excess, never shown as 0 (it supports a "> " comparison)."""
-    return fmt_num(value, digits, [0.0])
 
 
 def seconds(t_ns: int, start_ns: int) -> float:
@@ -170,9 +88,13 @@ def _wall(t_ns: int, after: str = "") -> str:
 
 def fmt_value(v: object) -> str:
     """An evidence value for a person: a number to three significant digits and at least one
-    decimal (so −104.9 stays −104.9, as the sentences show it; never in exponent form),
-    anything else as it is."""
-    if isinstance(v, bool) or not isinstance(v, int | float):
+    decimal (so −104.9 stays −104.9, as the sentences show it; never in exponent form), a flag
+    as yes/no, a missing value as n/a, anything else as it is."""
+    if v is None:
+        return "n/a"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if not isinstance(v, int | float):
         return str(v)
     if isinstance(v, int):
         return _minus(str(v))
@@ -513,7 +435,7 @@ def inadmissible_sentence(
         f"From {fmt_time(t0_ns, start_ns)} to {fmt_time(t1_ns, start_ns)} eco authority was held "
         f"({source}) while trust {v} was below the Theorem 1 threshold τ_adm up to {t} for {what}"
         + (
-            f" (margin < 0 on {negative_ticks} tick(s): no trust level was enough)"
+            f" (margin < 0 on {count_words(negative_ticks, 'tick')}: no trust level was enough)"
             if negative_ticks
             else ""
         )
@@ -568,7 +490,8 @@ def bound_sentence(
     alert_limit_m: float,
 ) -> str:
     return (
-        f"On {ticks} tick(s) in {stretches} stretch(es) from {fmt_time(t0_ns, start_ns)} the "
+        f"On {count_words(ticks, 'tick')} in {count_words(stretches, 'stretch', 'stretches')} "
+        f"from {fmt_time(t0_ns, start_ns)} the "
         f"position error {BOUND_CLASS_WORDS[cls]} (by up to {fmt_positive(max_excess_m)} m"
         + (
             f", {fmt_positive(over_alert_limit_m)} m past the alert limit "
@@ -623,7 +546,7 @@ def mode_words(source: str, eco: bool, recorded_mode: str | None) -> str:
 
 
 def _quality(channel: str, what: str) -> str:
-    """A data-quality sentence names its channel first: "gnss: 3 gap(s) …"."""
+    """A data-quality sentence names its channel first: "gnss: 3 gaps …"."""
     return f"{channel}: {what}."
 
 
@@ -631,7 +554,7 @@ def gap_quality_sentence(channel: str, count: int, max_age_s: float, longest_s: 
     window, longest = fmt_num(max_age_s, 2, [longest_s]), fmt_num(longest_s, 1, [max_age_s])
     return _quality(
         channel,
-        f"{count} gap(s) longer than its availability window {window} s, the longest {longest} s",
+        f"{count_words(count, 'gap')} longer than its availability window {window} s, the longest {longest} s",
     )
 
 
@@ -641,7 +564,8 @@ def invalid_quality_sentence(
     when = fmt_time(t0_ns, start_ns)
     return _quality(
         channel,
-        f"{count} sample(s) flagged invalid (no fix), in {stretches} stretch(es) from {when}",
+        f"{count_words(count, 'sample')} flagged invalid (no fix), in "
+        f"{count_words(stretches, 'stretch', 'stretches')} from {when}",
     )
 
 
@@ -866,7 +790,10 @@ _POSITION_SOURCE_WORDS: dict[str, str] = {
 
 
 def position_source_words(ap: ApproachResult) -> str:
-    """Which positions the approach's clearance and crossings come from."""
+    """Which positions the approach's clearance and crossings come from (nothing to say where
+    the approach has no stop bar: there is no clearance or crossing to judge)."""
+    if ap.stop_bar is None:
+        return ""
     return (
         "Positions for clearance and crossings come from "
         f"{_POSITION_SOURCE_WORDS[ap.position_source]}, judged on this approach's interval."

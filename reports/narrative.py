@@ -83,7 +83,12 @@ def _time_rows(result: AuditResult, ap: ApproachResult) -> list[tuple[str, str, 
     rec, cf, rev_ns = ap.recorded, ap.counterfactual, ap.revocation_ns
     events: list[tuple[str, int]] = [("approach start", ap.t_start_ns)]
     if ap.trigger_ns is not None:
-        events.append(("Table I trigger (τ < τ_safe before the bar)", ap.trigger_ns))
+        label = (
+            "Table I trigger (τ < τ_safe before the bar)"
+            if ap.stop_bar is not None
+            else "trust first below τ_safe"
+        )
+        events.append((label, ap.trigger_ns))
     if rev_ns is not None and rev_ns != ap.trigger_ns:
         events.append(("recomputed revocation", rev_ns))
     if ap.recorded_revocation_ns is not None:

@@ -28,7 +28,10 @@ def _fig_availability(result: AuditResult, rows: Sequence[_FindingRow]) -> _Figu
     log = result.evidence
     lanes: list[tuple[str, list[tuple[npt.NDArray[np.bool_], str, str, str]]]] = []
     dark = "#3a3a3a"
-    for name, col in (("GNSS", "delta_gnss_m"), ("LiDAR", "delta_lidar_m")):
+    for name, col, chan in (("GNSS", "delta_gnss_m", "gnss"), ("LiDAR", "delta_lidar_m", "lidar")):
+        if log.get(chan) is None:  # not in the log: "channel absent", not "never available"
+            lanes.append((name, []))
+            continue
         lanes.append((name, [(np.isfinite(_col(tl, col, n)), dark, "", "available")]))
     for name, flag in (("SPaT", "spat_available"), ("lead", "lead_available")):
         avail = log.get(flag)

@@ -165,9 +165,14 @@ def _fig_speed(result: AuditResult) -> _Figure:
             label="truth speed",
         )
     revocation_markers(ax, result, u, labelled=False)
+    bits = ["Ego speed from odometry (solid black)"]
+    if lead_s is not None:
+        bits.append("the lead vehicle's speed where tracked (pink dash-dot)")
+    if truth_s is not None:
+        bits.append("the true speed (purple dashes, on top)")
     cap = Markup(
-        "Ego speed from odometry (solid black), the lead vehicle's speed where tracked (pink dash-dot), truth where logged (purple dashes, on top). Grey bands: authority revoked by the recomputed gate."
-    )
+        ", ".join(bits) + ". Grey bands: authority revoked by the recomputed gate."
+    )  # only the lines drawn are named
     return _Figure("fig-speed", "Speed", cap, Markup(ax.render()))
 
 

@@ -14,8 +14,9 @@ from erl_audit.result import (
     AUTH_FALLBACK,
     AUTH_MANUAL,
     AuditResult,
+    IntegrityClass,
 )
-from erl_audit.wording import fmt_exact, fmt_num
+from erl_audit.wording import count_words, fmt_exact, fmt_num
 from reports import svg
 from reports.figures.common import (
     S_TAU,
@@ -141,6 +142,25 @@ def _fig_trust(result: AuditResult, rows: Sequence[_FindingRow]) -> _Figure:
     return _Figure("fig-trust", "Trust", cap, Markup(ax.render()))
 
 
+#: the error figure's bands, one per integrity class of the core (findings.bound_classes)
+#: (class, fill, legend label, colour and meaning in the caption)
+_ERROR_BANDS: tuple[tuple[IntegrityClass, str, str, str], ...] = (
+    ("misleading", "#fdb863", "misleading", "orange: misleading, the error within AL"),
+    (
+        "hazardously_misleading",
+        "#d7191c",
+        "hazardously misleading",
+        "red: hazardously misleading, the bound below AL and the error beyond it",
+    ),
+    (
+        "misleading_while_unavailable",
+        "#8c6d46",
+        "error > bound ≥ AL",
+        "brown: the bound already at or above AL",
+    ),
+)
+
+
 def _fig_error_bound(result: AuditResult) -> _Figure | None:
     """Position error against the trust bound and the alert limit over time (where truth
     exists)."""
@@ -161,13 +181,8 @@ def _fig_error_bound(result: AuditResult) -> _Figure | None:
     )
     px_s = 1.0 / max(ax.px_per_x(), 1e-9)
     flags = bound_classes(pe, pl, al)  # the core's classes: the bands are the counted ticks
-    over = flags["misleading"] | flags["hazardously_misleading"]
-    ax.vbands(
-        svg.mask_runs(t, over, px_s),
-        fill="#fdb863",
-        opacity=0.55,
-        label="error above the bound (misleading)",
-    )
+    for cls, fill, label, _ in _ERROR_BANDS:
+        ax.vbands(svg.mask_runs(t, flags[cls], px_s), fill=fill, opacity=0.55, label=label)
     ax.hline(
         al, S_TAU_SAFE, label="alert limit AL", text=f"AL = σ_r·ln(1/τ_safe) = {fmt_num(al, 1)} m"
     )
@@ -177,13 +192,15 @@ def _fig_error_bound(result: AuditResult) -> _Figure | None:
         label="trust bound σ_r·ln(1/τ)",
     )
     ax.line(*svg.break_gaps(t, pe, 1.0), S_TRUTH, label="position error |truth − belief|")
-    counts = integrity_counts(pe, pl, al)
+    bands = "; ".join(
+        f"{words}, {count_words(int(np.count_nonzero(flags[cls])), 'tick')}"
+        for cls, _, _, words in _ERROR_BANDS
+    )
     cap = Markup(
         "The true position error (purple) and the trust-implied bound σ_r·ln(1/τ) (black dashes) "
-        "per tick, with the alert limit AL = {} m (red dashes, the bound at τ = τ_safe). Orange "
-        "bands: ticks where the error exceeded the bound while the bound was below AL "
-        "(misleading, {} ticks; as counted in the integrity diagram)."
-    ).format(fmt_num(al, 1), counts["misleading"] + counts["hazardously misleading"])
+        "per tick, with the alert limit AL = {} m (red dashes, the bound at τ = τ_safe). Bands "
+        "where the error exceeded the bound, as counted in the findings: {}."
+    ).format(fmt_num(al, 1), bands)
     return _Figure("fig-error", "Error and bound", cap, Markup(ax.render()))
 
 

@@ -74,7 +74,7 @@ def test_gaps_below_an_hour_and_large_clusters_are_kept() -> None:
     # (30 d + 199 x 0.1 s) / 0.1 s + 1 = 25,920,200 ticks over 800 samples; budget
     # max(200000, 20 x 800)
     assert "25920200 ticks" in msg and f"limit of {MIN_TICK_BUDGET}" in msg
-    assert "800 sample(s)" in msg and "\n" not in msg
+    assert "800 samples" in msg and "\n" not in msg
 
 
 def test_the_tick_budget_follows_the_content() -> None:

@@ -390,6 +390,13 @@ def check_evidence(c: Counter, ev: str, f: Mapping[str, Any], where: str) -> Non
     for key, shown in re.findall(r"(\w+) = ([-+−]?\d+(?:\.\d+)?)(?=;|$)", ev):
         if key in evidence and isinstance(evidence[key], int | float):
             c.check(agrees(shown, evidence[key]), f"{where}: evidence {key} {shown}")
+    words = {True: "yes", False: "no", None: "n/a"}
+    for key, shown in re.findall(r"(\w+) = (yes|no|n/a)(?=;|$)", ev):
+        value = evidence.get(key, "absent")
+        c.check(
+            (value is None or isinstance(value, bool)) and words[value] == shown,
+            f"{where}: evidence {key} {shown} vs {value!r}",
+        )
 
 
 # --- the fleet index -------------------------------------------------------------------
@@ -600,6 +607,7 @@ def check_figures(c: Counter, page: str, a: Mapping[str, Any], start_ns: int, wh
     revs = [(ap["revocation_ns"] - start_ns) / NS for ap in a["approaches"] if ap["revocation_ns"]]
     gaps = [ap["recorded"]["min_gap_m"] for ap in a["approaches"]]
     ticks = a["integrity_ticks"]
+    check_error_caption(c, page, ticks, where)
     for fig, body in SVG.findall(page):
         what = f"{where} {fig}"
         fits = check_ticks(c, body, what)
@@ -623,6 +631,20 @@ def check_figures(c: Counter, page: str, a: Mapping[str, Any], start_ns: int, wh
             elif m := re.fullmatch(r"(misleading|hazardously misleading): (\d+)", label):
                 n = ticks[m.group(1).replace(" ", "_")]
                 c.check(int(m.group(2)) == n, f"{what}: {label!r} vs audit.json {n}")
+
+
+def check_error_caption(c: Counter, page: str, ticks: Mapping[str, int], where: str) -> None:
+    """The error figure's caption counts each band's ticks as audit.json does."""
+    cap = re.search(r'id="fig-error".*?<figcaption>(.*?)</figcaption>', page, re.S)
+    if cap is None:
+        return
+    shown = dict(re.findall(r"(orange|red|brown): .*?, (\d+) ticks?", text_of(cap.group(1))))
+    for colour, cls in (
+        ("orange", "misleading"),
+        ("red", "hazardously_misleading"),
+        ("brown", "misleading_while_unavailable"),
+    ):
+        c.check(int(shown.get(colour, -1)) == ticks[cls], f"{where}: error caption {cls}")
 
 
 def check_rerun(c: Counter, folder: Path, start_ns: int) -> None:
