@@ -49,6 +49,12 @@ def _manifest_rows(
 ) -> tuple[list[tuple[str, str]], list[tuple[str, str]], list[tuple[str, str]]]:
     man = dict(result.manifest)
     cfg_rows = [(k, wd.fmt_exact(v)) for k, v in result.config.to_dict().items()]
+    # a max_age of 0 means "auto": say what the monitor resolved it to for this log
+    for i, (k, v) in enumerate(cfg_rows):
+        sensor = k.removeprefix("max_age_").removesuffix("_s")
+        sa = result.sensors.get(sensor) if k.startswith("max_age_") else None
+        if sa is not None and sa.rule == "auto":
+            cfg_rows[i] = (k, f"{v} (auto: {wd.fmt_num(sa.max_age_ns / 1e9, 2)} s for this log)")
     cmap = man.pop("channel_map", None)
     if not isinstance(cmap, Mapping):
         cmap = result.evidence.channel_map

@@ -341,6 +341,9 @@ def test_real_s3_sample_narrative() -> None:
     assert f"at {trig} (" in narr
     assert "the semantic residual" in narr and "timing mismatch" in narr
     assert "the SPaT moved the green from 15.0 s to 25.0 s" in narr
+    # config table: max_age 0 is "auto", resolved on the log's 10 Hz GNSS to
+    # max(0.5 s, 1.5 × 0.1 s) = 0.5 s and said so
+    assert "max_age_gnss_s 0 (auto: 0.50 s for this log)" in _plain(page)
     assert "a missed revocation" in narr
     assert "ran the red light" in narr and rec.ran_red
     assert f"clearance {cf.clearance_m:+.1f} m against" in narr
