@@ -387,7 +387,9 @@ def cmd_audit(ns: argparse.Namespace) -> int:
         tasks = fleet.plan_tasks(paths, out, staging)
         engine = "serial" if opts.engine == "local" and len(tasks) == 1 else opts.engine
         stats = fleet.FleetStats()
-        executor = executors.make_executor(engine, opts.jobs, opts.scheduler)
+        executor = executors.make_executor(
+            engine, opts.jobs, opts.scheduler, preload=_report_modules(opts)
+        )
         interrupted = False
         try:
             rows = fleet.run_fleet(
@@ -397,6 +399,7 @@ def cmd_audit(ns: argparse.Namespace) -> int:
                 lambda t, fail: summary.failed_summary(t.path, fail.message, fail.kind),
                 progress=progress_wanted(ns),
                 stats=stats,
+                cost=fleet.task_cost,
             )
         except fleet.FleetInterrupted as stop:
             # a log is finished when its outputs are complete in staging, even if its
@@ -451,6 +454,13 @@ def cmd_audit(ns: argparse.Namespace) -> int:
     if single_input:
         raise_input(failed[0].error)
     return code
+
+
+def _report_modules(opts: AuditOptions) -> tuple[str, ...]:
+    """The report modules a fleet worker imports for its first log: imported once for all
+    workers (:func:`erl_audit.app.executors.make_executor`), rerun only for files."""
+    html = ("reports.html",) if opts.html else ()
+    return (*html, "reports.rerun_log") if opts.rrd and not opts.connect else html
 
 
 def _write_fleet(

@@ -79,8 +79,49 @@ class SerialExecutor:
         return None
 
 
-#: modules a worker process imports before its first job (forkserver preload)
-PRELOAD: tuple[str, ...] = ("numpy", "pandas", "pyarrow", "erl_audit.engine")
+#: modules a worker process imports before its first job, once for all workers: in the
+#: driver before it forks them, else in the forkserver (a caller adds the reports it
+#: writes: :func:`make_executor`'s ``preload``). None starts a thread that a fork breaks
+#: (OpenBLAS and Arrow re-create their pools in a forked child). pandas: pyarrow imports
+#: it on its first ``pa.array`` (0.4 s).
+PRELOAD: tuple[str, ...] = (
+    "numpy",
+    "pandas",
+    "pyarrow",
+    "pyarrow.parquet",
+    "erl_audit.engine",
+    "erl_audit.output",
+    "erl_audit.artifacts",
+    "erl_audit.summary",
+    "readers",
+)
+
+#: modules whose import starts threads of their own (Rust runtimes, an event loop): a
+#: driver that imported one before the executor forks no worker. (rerun as a preload is
+#: safe for writing .rrd files: its at-fork hook resets its state in the child, and the
+#: file sink runs on the child's own threads; a live viewer connection is not, so the
+#: CLI preloads it only without --connect.)
+_THREADED: tuple[str, ...] = ("rerun", "distributed", "tornado")
+
+
+def start_method() -> str | None:
+    """How :class:`LocalExecutor` starts its workers: ``fork`` where it is safe (Linux, the
+    driver runs no thread of its own and imported no module that starts some), so a worker
+    costs a fork and shares the driver's imports; else ``forkserver`` (a clean process per
+    worker even when the caller runs threads); else the platform's default."""
+    import multiprocessing
+    import sys
+    import threading
+
+    methods = multiprocessing.get_all_start_methods()
+    if (
+        sys.platform.startswith("linux")
+        and "fork" in methods
+        and threading.active_count() == 1
+        and not any(m in sys.modules for m in _THREADED)
+    ):
+        return "fork"
+    return "forkserver" if "forkserver" in methods else None
 
 
 def _exit_with_parent(parent_pid: int) -> None:
@@ -139,19 +180,32 @@ def _init_worker(parent_pid: int) -> None:
 
 
 class LocalExecutor:
-    """Local worker processes (``concurrent.futures.ProcessPoolExecutor``, forkserver: a
-    clean process per worker even when the caller runs threads)."""
+    """Local worker processes (``concurrent.futures.ProcessPoolExecutor``), started at once
+    by :func:`start_method`'s method (``method`` overrides it) with the :data:`PRELOAD`
+    modules imported once for all of them.
+
+    With ``fork`` the driver imports them itself (it needs most of them for the fleet
+    tables and index anyway) and the workers share them; with ``forkserver`` the forkserver
+    imports them while the driver goes on. Either way a worker's first job imports only what
+    is left (rerun: 0.6 s)."""
 
     name = "local"
 
-    def __init__(self, workers: int, preload: Sequence[str] = PRELOAD) -> None:
+    def __init__(
+        self, workers: int, preload: Sequence[str] = PRELOAD, method: str | None = None
+    ) -> None:
+        import importlib
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
         self.workers = max(1, workers)
-        method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else None
+        method = method or start_method()
+        self.start_method = method or multiprocessing.get_start_method()
         ctx = multiprocessing.get_context(method)
-        if method == "forkserver":
+        if method == "fork":
+            for name in preload:
+                importlib.import_module(name)
+        elif method == "forkserver":
             ctx.set_forkserver_preload(list(preload))
         self._pool = ProcessPoolExecutor(
             max_workers=self.workers,
@@ -159,6 +213,9 @@ class LocalExecutor:
             initializer=_init_worker,
             initargs=(os.getpid(),),
         )
+        # start the workers now (the forkserver's preload overlaps the driver's own work;
+        # a fork happens before the driver starts any thread of its own)
+        self._pool.submit(int)
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Handle:
         return self._pool.submit(fn, *args)
@@ -236,11 +293,14 @@ class DaskExecutor:
             self._submitted = []
 
 
-def make_executor(engine: str, jobs: int, scheduler: str | None = None) -> FleetExecutor:
-    """``engine`` local | dask | serial; ``jobs`` 0 means one worker per core."""
+def make_executor(
+    engine: str, jobs: int, scheduler: str | None = None, preload: Sequence[str] = ()
+) -> FleetExecutor:
+    """``engine`` local | dask | serial; ``jobs`` 0 means one worker per core; ``preload``:
+    modules the local workers import once for all, besides :data:`PRELOAD`."""
     n = jobs if jobs > 0 else (os.cpu_count() or 1)
     if engine == "local":
-        return LocalExecutor(n)
+        return LocalExecutor(n, (*PRELOAD, *preload))
     if engine == "dask":
         return DaskExecutor(n, scheduler)
     if engine == "serial":

@@ -17,10 +17,7 @@ import sys
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TypeVar
-
-if TYPE_CHECKING:
-    pass
+from typing import Any, TypeVar
 
 from erl_audit.app.executors import FleetExecutor, JobFailure, guarded
 from erl_audit.app.outdir import replace_folder, write_text_atomic
@@ -127,6 +124,18 @@ def plan_tasks(paths: Sequence[Path], out: Path, staging: Path) -> list[FleetTas
         ap = Path(os.path.abspath(p))
         tasks.append(FleetTask(ap, staging / f"{i:06d}", prev.get(str(ap))))
     return tasks
+
+
+def task_cost(task: FleetTask) -> float:
+    """The size in bytes of a task's log (its files, for a folder): a job's time grows with
+    it (the key of :func:`run_fleet`'s longest-first order)."""
+    p = Path(task.path)
+    try:
+        if p.is_dir():
+            return float(sum(f.stat().st_size for f in p.rglob("*") if f.is_file()))
+        return float(p.stat().st_size)
+    except OSError:
+        return 0.0
 
 
 def _rel_tag(path: Path, root: Path | None) -> str:
@@ -266,19 +275,25 @@ def run_fleet(
     progress: bool = True,
     desc: str = "auditing",
     stats: FleetStats | None = None,
+    cost: Callable[[T], float] | None = None,
 ) -> list[S]:
     """``job`` over ``items`` on ``executor``; results in the order of ``items``. A job that
     fails (or whose worker dies) gives ``on_error(item, failure)`` instead. On Ctrl-C the
     running jobs are abandoned (:meth:`FleetExecutor.abort`) and :class:`FleetInterrupted`
-    carries the finished results."""
+    carries the finished results. With ``cost`` (an estimate of each job's time) the jobs
+    are submitted costliest first, so that the last ones to finish are short (longest
+    processing time first: the workers end within a short job of each other)."""
     from tqdm import tqdm
 
     st = stats if stats is not None else FleetStats()
     results: list[S | None] = [None] * len(items)
+    order = list(range(len(items)))
+    if cost is not None:
+        order.sort(key=lambda i: -cost(items[i]))  # stable: equal costs keep their order
     bar = tqdm(total=len(items), desc=desc, unit="log", file=sys.stderr, disable=not progress)
     try:
-        handles = [executor.submit(guarded, job, item) for item in items]
-        index = {id(h): i for i, h in enumerate(handles)}
+        handles = [executor.submit(guarded, job, items[i]) for i in order]
+        index = {id(h): i for h, i in zip(handles, order, strict=True)}
         for h in executor.as_completed(handles):
             i = index[id(h)]
             try:

@@ -247,7 +247,7 @@ def test_ctrl_c_in_process_commits_what_finished(
         return process_log(task, opts)
 
     monkeypatch.setattr(cli, "process_log", interrupt_third)
-    monkeypatch.setattr(executors, "make_executor", lambda *a: executors.SerialExecutor())
+    monkeypatch.setattr(executors, "make_executor", lambda *a, **k: executors.SerialExecutor())
     out = tmp_path / "out"
     code = cli.main(["audit", str(ten_logs), "-o", str(out), "--no-rrd", "--no-html"])
     assert code == EXIT_INTERRUPTED
