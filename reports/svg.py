@@ -242,33 +242,56 @@ class _Label:
     y_range: tuple[float, float] = (-math.inf, math.inf)
 
     def box(self, y: float | None = None) -> tuple[float, float, float, float]:
+        x0, x1 = self.x_extent()
+        yy = self.y if y is None else y
+        return (x0, yy - 0.8 * self.size - 1, x1, yy + 0.25 * self.size + 1)
+
+    def x_extent(self) -> tuple[float, float]:
+        """(left, right) of the label's box: its estimated width and a pixel either side."""
         w = text_width(self.text, self.size)
         x0 = self.x - (w if self.anchor == "end" else w / 2 if self.anchor == "middle" else 0)
-        yy = self.y if y is None else y
-        return (x0 - 1, yy - 0.8 * self.size - 1, x0 + w + 1, yy + 0.25 * self.size + 1)
+        return x0 - 1, x0 + w + 1
 
 
 def _hits(a: tuple[float, float, float, float], b: tuple[float, float, float, float]) -> bool:
+    """Whether boxes ``a`` and ``b`` overlap (their interiors meet): the test
+    :func:`place_labels` makes, there on arrays of boxes."""
     return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+
+
+#: baseline offsets a movable label tries, nearest first
+_STEPS = np.array([0.0] + [d * k for k in range(1, 12) for d in (15.0, -15.0)])
 
 
 def place_labels(
     labels: Sequence[_Label], keep_out: Sequence[tuple[float, float, float, float]] = ()
 ) -> list[tuple[_Label, float]]:
     """Each label with the baseline it is drawn at: fixed labels where they are, the
-    others at the nearest offset (±15 px steps) at which their box meets no other box."""
-    placed: list[tuple[float, float, float, float]] = list(keep_out)
+    others at the nearest offset (±15 px steps) at which their box meets no other box
+    (boxes overlap when their interiors do; the candidate offsets of a label are tested
+    against all boxes placed before it at once)."""
+    placed = np.empty((len(keep_out) + len(labels), 4))
+    n = len(keep_out)
+    if n:
+        placed[:n] = keep_out
     out: list[tuple[_Label, float]] = []
     for lab in sorted(labels, key=lambda lb: not lb.fixed):
+        x0, x1 = lab.x_extent()
         y = lab.y
         if not lab.fixed:
             lo, hi = lab.y_range
-            steps = [0.0] + [d * k for k in range(1, 12) for d in (15.0, -15.0)]
-            options = [lab.y + dy for dy in steps if lo <= lab.y + dy <= hi] or [lab.y]
-            y = next(
-                (c for c in options if not any(_hits(lab.box(c), b) for b in placed)), options[0]
-            )
-        placed.append(lab.box(y))
+            ys = lab.y + _STEPS
+            ys = ys[(lo <= ys) & (ys <= hi)]
+            if len(ys):
+                b = placed[:n]
+                near = b[(x0 < b[:, 2]) & (b[:, 0] < x1)]  # boxes the label's columns meet
+                top = ys - 0.8 * lab.size - 1
+                bottom = ys + 0.25 * lab.size + 1
+                hit = (top[:, None] < near[:, 3]) & (near[:, 1] < bottom[:, None])
+                free = ~hit.any(axis=1)
+                y = float(ys[int(np.argmax(free))] if free.any() else ys[0])
+        placed[n] = (x0, y - 0.8 * lab.size - 1, x1, y + 0.25 * lab.size + 1)
+        n += 1
         out.append((lab, y))
     return out
 

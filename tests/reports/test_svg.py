@@ -45,6 +45,44 @@ def test_overlapping_labels_are_moved_apart() -> None:
     assert ya == 50.0  # the first keeps its place
 
 
+@settings(max_examples=60, deadline=None)
+@given(
+    spots=st.lists(
+        st.tuples(
+            st.floats(0, 400),
+            st.floats(0, 300),
+            st.text("ab mW1.", min_size=1, max_size=12),
+            st.sampled_from(["start", "middle", "end"]),
+            st.booleans(),
+        ),
+        max_size=40,
+    )
+)
+def test_each_label_takes_the_nearest_free_offset(
+    spots: list[tuple[float, float, str, str, bool]],
+) -> None:
+    """The rule, checked label by label against the boxes placed before it: a movable label
+    sits at the first offset of 0, +15, -15, +30, ... (within its range) whose box meets no
+    earlier box, or at the first offset of its range when none is free."""
+    labels = [
+        svg._Label(x, y, text, anchor, fixed=fixed, y_range=(20.0, 280.0))
+        for x, y, text, anchor, fixed in spots
+    ]
+    keep_out = [(0.0, 0.0, 50.0, 40.0)]
+    placed = svg.place_labels(labels, keep_out)
+    assert [lab for lab, _ in placed] == sorted(labels, key=lambda lb: not lb.fixed)
+    before = list(keep_out)
+    for lab, y in placed:
+        if lab.fixed:
+            assert y == lab.y
+        else:
+            offsets = [0.0] + [d * k for k in range(1, 12) for d in (15.0, -15.0)]
+            options = [lab.y + dy for dy in offsets if 20.0 <= lab.y + dy <= 280.0]
+            free = [c for c in options if not any(svg._hits(lab.box(c), b) for b in before)]
+            assert y == (free[0] if free else options[0] if options else lab.y)
+        before.append(lab.box(y))
+
+
 def test_hline_label_near_the_top_goes_below_the_line() -> None:
     ax = svg.Axes(x_domain=(0.0, 1.0), y_domain=(0.0, 150.0), margin=(44, 20, 52, 70))
     ax.hline(150.0, svg.Style(), text="stop bar 150 m")
