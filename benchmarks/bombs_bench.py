@@ -134,14 +134,9 @@ def markdown(rows: list[tuple[str, int, str, dict[str, object]]], ref: str) -> s
 
 
 def write_results(text: str, path: Path = RESULTS) -> None:
-    old = path.read_text(encoding="utf-8")
-    if BEGIN in old and END in old:
-        head, rest = old.split(BEGIN, 1)
-        _, tail = rest.split(END, 1)
-        new = head + text.rstrip("\n") + tail
-    else:
-        new = old.rstrip("\n") + "\n\n" + text
-    path.write_text(new, encoding="utf-8")
+    from whole import replace_section
+
+    replace_section(text, BEGIN, END, path)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -647,46 +647,25 @@ def ratios(res: dict[str, Any]) -> list[tuple[str, str, str, bool | None]]:
             )
         )
 
-    add(
-        "native: full audit / raw StreamReader",
-        _ratio(g("native_audit"), g("native_raw")),
-        1.5,
-        "{:.2f}×",
-    )
-    a = g("native_audit")
-    add("native: full audit, seconds", a.seconds if a and a.ok else None, 3.0, "{:.2f} s")
-    for k in ("html", "rrd"):
+    def ratio(what: str, num: str, den: str, target: float, le: bool = True) -> None:
+        """A ratio of two paths' times against its target (≤, or ≥ when not ``le``)."""
+        add(what, _ratio(g(num), g(den)), target, "{:.2f}×" if le else "{:.1f}×", le)
+
+    ratio("native: full audit / raw StreamReader", "native_audit", "native_raw", 1.5)
+    for k in ("audit", "html", "rrd"):
         m = g(f"native_{k}")
-        add(f"native: {k} report, seconds", m.seconds if m and m.ok else None, 3.0, "{:.2f} s")
-    add(
-        "ROS 2: mcap_ros2 decode / erl-audit decode",
-        _ratio(g("ros2_mcap_ros2"), g("ros2_erl_decode")),
-        10.0,
-        "{:.1f}×",
-        le=False,
-    )
-    add(
-        "ROS 2: naive script / erl-audit full audit",
-        _ratio(g("ros2_naive"), g("ros2_audit")),
-        4.0,
-        "{:.1f}×",
-        le=False,
-    )
-    add(
-        "ROS 2: full audit / raw StreamReader",
-        _ratio(g("ros2_audit"), g("ros2_raw")),
-        1.5,
-        "{:.2f}×",
-    )
+        what = "full audit" if k == "audit" else f"{k} report"
+        add(f"native: {what}, seconds", m.seconds if m and m.ok else None, 3.0, "{:.2f} s")
+    decode = "ROS 2: mcap_ros2 decode / erl-audit decode"
+    ratio(decode, "ros2_mcap_ros2", "ros2_erl_decode", 10.0, le=False)
+    naive = "ROS 2: naive script / erl-audit full audit"
+    ratio(naive, "ros2_naive", "ros2_audit", 4.0, le=False)
+    ratio("ROS 2: full audit / raw StreamReader", "ros2_audit", "ros2_raw", 1.5)
     for name in ("own", "mixed"):
         if f"heavy_{name}_audit" not in M:
             continue
-        add(
-            f"heavy {name}: full audit / raw StreamReader",
-            _ratio(g(f"heavy_{name}_audit"), g(f"heavy_{name}_raw")),
-            1.2,
-            "{:.2f}×",
-        )
+        raw = f"heavy {name}: full audit / raw StreamReader"
+        ratio(raw, f"heavy_{name}_audit", f"heavy_{name}_raw", 1.2)
         h = g(f"heavy_{name}_audit")
         add(
             f"heavy {name}: audit heap (RssAnon peak), MB",
@@ -839,14 +818,9 @@ def results_markdown(res: dict[str, Any]) -> str:
 
 def write_results(text: str, path: Path = RESULTS) -> None:
     """Replace this harness's section of RESULTS.md, keeping everything else."""
-    old = path.read_text(encoding="utf-8") if path.exists() else "# Benchmark results\n\n"
-    if BEGIN in old and END in old:
-        head, rest = old.split(BEGIN, 1)
-        _, tail = rest.split(END, 1)
-        new = head + text.rstrip("\n") + tail
-    else:
-        new = old.rstrip("\n") + "\n\n" + text
-    path.write_text(new, encoding="utf-8")
+    from whole import replace_section
+
+    replace_section(text, BEGIN, END, path)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -251,13 +251,20 @@ def generate_vertices() -> str:
     return f"{generate.FOREIGN_VERTICES:,}"
 
 
-def write_section(text: str, path: Path = RESULTS) -> None:
-    """Replace this section of RESULTS.md (appended the first time), keeping the rest."""
-    old = path.read_text(encoding="utf-8")
-    if BEGIN in old and END in old:
-        head, rest = old.split(BEGIN, 1)
-        _, tail = rest.split(END, 1)
+def replace_section(text: str, begin: str, end: str, path: Path = RESULTS) -> None:
+    """Put ``text`` (a generated section that starts with the marker line ``begin`` and
+    ends with ``end``) in place of that section of ``path``, or append it the first time;
+    everything else in the file is kept. Every harness writes its RESULTS.md section so."""
+    old = path.read_text(encoding="utf-8") if path.exists() else "# Benchmark results\n"
+    if begin in old and end in old:
+        head, rest = old.split(begin, 1)
+        _, tail = rest.split(end, 1)
         new = head + text.rstrip("\n") + tail
     else:
         new = old.rstrip("\n") + "\n\n" + text
     path.write_text(new, encoding="utf-8")
+
+
+def write_section(text: str, path: Path = RESULTS) -> None:
+    """Replace this section of RESULTS.md (appended the first time), keeping the rest."""
+    replace_section(text, BEGIN, END, path)
