@@ -89,6 +89,7 @@ PRELOAD: tuple[str, ...] = (
     "pandas",
     "pyarrow",
     "pyarrow.parquet",
+    "pyarrow.dataset",  # pq.read_table (reports read the artifacts back)
     "erl_audit.engine",
     "erl_audit.output",
     "erl_audit.artifacts",
