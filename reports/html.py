@@ -26,7 +26,10 @@ from reports.figures import report_figures
 from reports.figures.common import SEVERITY_COLORS
 from reports.format import _Clock, _fmtv, _utc
 from reports.narrative import _finding_rows, _narrative
-from reports.page import render_page
+from reports.page import compile_template, render_page
+
+#: the report's page template (in reports/templates)
+TEMPLATE = "report.html.j2"
 
 
 def _flat(prefix: str, v: object, out: list[tuple[str, str]], depth: int = 0) -> None:
@@ -113,7 +116,7 @@ def render_report(result: AuditResult) -> str:
         if result.semantic_available or "semantic monitoring was unavailable" not in x
     ]
     html = render_page(
-        "report.html.j2",
+        TEMPLATE,
         page_class="report",
         title=f"erl-audit report — {meta.log_id}",
         meta=meta,
@@ -138,6 +141,13 @@ def render_report(result: AuditResult) -> str:
         severity_colors=SEVERITY_COLORS,
     )
     return html
+
+
+def preload() -> None:
+    """Compile the report's template now: a fleet driver calls it before it forks its
+    workers (``reports.html:preload``, :class:`erl_audit.app.executors.LocalExecutor`), so
+    that no worker compiles it again on its first log."""
+    compile_template(TEMPLATE)
 
 
 def write_report(result: AuditResult, path: str | Path) -> Path:

@@ -54,6 +54,12 @@ def _env() -> jinja2.Environment:
     )
 
 
+def compile_template(template: str) -> None:
+    """Compile a page template into the environment's cache now (before forking workers
+    that render it: each then skips the 0.1 s compile)."""
+    _env().get_template(template)
+
+
 def render_page(template: str, *, page_class: str, **context: Any) -> str:
     """Render one page template (extending ``base.html.j2``) in the shared frame."""
     return (

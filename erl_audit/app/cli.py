@@ -459,7 +459,7 @@ def cmd_audit(ns: argparse.Namespace) -> int:
 def _report_modules(opts: AuditOptions) -> tuple[str, ...]:
     """The report modules a fleet worker imports for its first log: imported once for all
     workers (:func:`erl_audit.app.executors.make_executor`), rerun only for files."""
-    html = ("reports.html",) if opts.html else ()
+    html = ("reports.html:preload",) if opts.html else ()
     return (*html, "reports.rerun_log") if opts.rrd and not opts.connect else html
 
 

@@ -183,7 +183,8 @@ def _init_worker(parent_pid: int) -> None:
 class LocalExecutor:
     """Local worker processes (``concurrent.futures.ProcessPoolExecutor``), started at once
     by :func:`start_method`'s method (``method`` overrides it) with the :data:`PRELOAD`
-    modules imported once for all of them.
+    modules imported once for all of them (``module:function`` also calls that function of
+    the module when the workers fork from the driver: a cache filled for all of them).
 
     With ``fork`` the driver imports them itself (it needs most of them for the fleet
     tables and index anyway) and the workers share them; with ``forkserver`` the forkserver
@@ -203,11 +204,15 @@ class LocalExecutor:
         method = method or start_method()
         self.start_method = method or multiprocessing.get_start_method()
         ctx = multiprocessing.get_context(method)
+        modules = [name.partition(":")[0] for name in preload]
         if method == "fork":
             for name in preload:
-                importlib.import_module(name)
+                module, _, warm = name.partition(":")
+                loaded = importlib.import_module(module)
+                if warm:
+                    getattr(loaded, warm)()
         elif method == "forkserver":
-            ctx.set_forkserver_preload(list(preload))
+            ctx.set_forkserver_preload(modules)
         self._pool = ProcessPoolExecutor(
             max_workers=self.workers,
             mp_context=ctx,

@@ -147,3 +147,34 @@ def test_one_and_two_workers_write_the_same_outputs(tmp_path: Path) -> None:
     folder = outs[2] / "S3_eco_only"
     here = write_rrd(load_result(folder), tmp_path / "here.rrd")
     assert _rrd_content(here) == _rrd_content(folder / "audit.rrd")
+
+
+_WARM = """
+import sys
+from erl_audit.app.executors import LocalExecutor
+import reports.page as page
+ex = LocalExecutor(1, ("reports.html:preload",), method=sys.argv[1])
+try:
+    assert ex.submit(abs, -3).result(timeout=120) == 3
+finally:
+    ex.close()
+print(sorted(k[1] for k in page._env().cache.keys()))
+"""
+
+
+@linux
+@pytest.mark.parametrize(("method", "compiled"), [("fork", ["report.html.j2"]), ("forkserver", [])])
+def test_a_preload_function_runs_in_the_driver_before_a_fork(
+    method: str, compiled: list[str]
+) -> None:
+    """``module:function``: imported, then called where the workers fork from (the
+    forkserver imports the module only)."""
+    done = subprocess.run(
+        [sys.executable, "-c", _WARM, method],
+        env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"},
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+    )
+    assert done.stdout.split("\n")[-2] == repr(compiled)
