@@ -16,9 +16,12 @@ Usage: ``.venv/bin/python benchmarks/fleet_bench.py [--write]``; ``--write`` rep
 which timestamps the driver's phases and each job, and prints per run: wall, the CPU of the
 driver and of each worker, the load average, the serial critical path (from the start to the
 first job, and from the last job to the exit: what a second worker cannot shorten) and an
-idle-machine estimate (serial path + the busiest worker's CPU), whose ratio -j1 / -j2 is the
-scaling a quiet 2-core machine would show. Outputs of -j 1 and -j 2 are compared (audit.json,
-report.html without their generation time; the Parquet files byte for byte).
+idle-machine estimate (the driver's CPU outside the pool + the workers' start-up + the
+workers' CPU / N), whose ratio -j1 / -j2 is the scaling a quiet 2-core machine would show.
+``--before REF`` adds the code of a git ref (``before`` rows). Outputs of -j 1 and -j 2 are
+compared (audit.json, report.html without their generation time; the Parquet files byte for
+byte). The children may write bytecode (``.pyc`` files compiled once, as after ``pip
+install``).
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ import os
 import re
 import shutil
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -104,13 +108,19 @@ def _load() -> str:
         return " ".join(fh.read().split()[:3])
 
 
-def traced_run(src: Path, out: Path, jobs: int, method: str, trace: Path) -> Traced:
-    """``erl-audit audit SRC -o OUT -j JOBS --force`` as a whole process, with its events."""
+def traced_run(
+    src: Path, out: Path, jobs: int, method: str, trace: Path, tree: Path | None = None
+) -> Traced:
+    """``erl-audit audit SRC -o OUT -j JOBS --force`` as a whole process, with its events;
+    ``method`` ``before`` runs the code of ``tree`` (an extracted git ref) instead."""
     from whole import timed4
 
     trace.unlink(missing_ok=True)
     env = dict(os.environ, ERL_FLEET_TRACE=str(trace))
-    if method:
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    if tree is not None:
+        env["PYTHONPATH"] = str(tree)
+    elif method:
         env["ERL_FLEET_START"] = method
     cmd = [sys.executable, str(HERE / "fleet_trace.py"), "audit", str(src), "-o", str(out)]
     cmd += ["--jobs", str(jobs), "--force", "-q"]
@@ -158,7 +168,7 @@ def same_outputs(a: Path, b: Path) -> list[str]:
     return differ
 
 
-def whole(rounds: int, methods: list[str]) -> list[str]:
+def whole(rounds: int, methods: list[str], before: str | None = None) -> list[str]:
     lines = [
         f"Whole `erl-audit audit -j N --force` processes over the {N_LOGS} logs, default "
         f"outputs, alternating, {rounds} round(s); CPU from getrusage in each process; "
@@ -175,12 +185,26 @@ def whole(rounds: int, methods: list[str]) -> list[str]:
         src = root / "fleet"
         src.mkdir()
         make_fleet(src)
+        tree = None
+        if before:
+            tree = root / "before"
+            tree.mkdir()
+            archive = subprocess.run(
+                ["git", "archive", before], cwd=HERE.parent, capture_output=True, check=True
+            ).stdout
+            subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+            methods = [*methods, "before"]
+        for code in (HERE.parent, *([tree] if tree else [])):
+            packages = [str(code / p) for p in ("erl_audit", "readers", "reports")]
+            subprocess.run([sys.executable, "-m", "compileall", "-q", *packages], check=True)
         for rep in range(rounds):
             for method in methods:
                 for jobs in (1, 2):
                     out = root / f"out_{method}_{jobs}"
                     shutil.rmtree(out, ignore_errors=True)
-                    r = traced_run(src, out, jobs, method, root / "trace.jsonl")
+                    trace = root / "trace.jsonl"
+                    at = tree if method == "before" else None
+                    r = traced_run(src, out, jobs, method, trace, at)
                     runs.append(r)
                     row = (
                         f"| {r.method} | {jobs} | {r.wall_s:.2f} | {r.load} | "
@@ -235,9 +259,10 @@ def main() -> None:
         default="",
         help="--whole: comma-separated start methods to compare (default: the executor's)",
     )
+    ap.add_argument("--before", help="--whole: also the code at this git ref ('before')")
     ns = ap.parse_args()
     if ns.whole:
-        print("\n".join(whole(ns.rounds, ns.start_methods.split(","))))
+        print("\n".join(whole(ns.rounds, ns.start_methods.split(","), ns.before)))
         return
     lines = [
         "## Fleet",
