@@ -373,3 +373,29 @@ def test_out_in_a_read_only_folder_exits_2(two_logs: Path, tmp_path: Path) -> No
         assert cli.main(["audit", str(two_logs), "-o", str(ro)]) == EXIT_INPUT
     finally:
         ro.chmod(0o755)
+
+
+_EXIT_SCRIPT = """
+import atexit, gc
+atexit.register(lambda: print("frozen at exit:", gc.get_freeze_count() > 0))
+from erl_audit.app.cli import main
+main([])
+main([])
+"""
+
+
+def test_the_cli_skips_the_final_collection_at_exit() -> None:
+    """Its exit handler freezes the heap (so the interpreter's last collection does not
+    walk pandas', pyarrow's and rerun's objects); without that handler nothing does."""
+    done = subprocess.run(
+        [sys.executable, "-c", _EXIT_SCRIPT], env=_env(), capture_output=True, text=True
+    )
+    assert done.stdout.strip().splitlines()[-1] == "frozen at exit: True"
+    script = (
+        _EXIT_SCRIPT
+        + "import erl_audit.app.cli as c\natexit.unregister(c._skip_final_collection)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", script], env=_env(), capture_output=True, text=True
+    )
+    assert done.stdout.strip().splitlines()[-1] == "frozen at exit: False"
