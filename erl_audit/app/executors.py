@@ -220,8 +220,18 @@ class LocalExecutor:
             initargs=(os.getpid(),),
         )
         # start the workers now (the forkserver's preload overlaps the driver's own work;
-        # a fork happens before the driver starts any thread of its own)
-        self._pool.submit(int)
+        # a fork happens before the driver starts any thread of its own). Forked, the
+        # workers share the driver's heap: frozen, so that their garbage collections
+        # neither walk it nor write to its pages (which would copy them, worker by worker)
+        import gc
+
+        if method == "fork":
+            gc.freeze()
+        try:
+            self._pool.submit(int)
+        finally:
+            if method == "fork":
+                gc.unfreeze()
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Handle:
         return self._pool.submit(fn, *args)
