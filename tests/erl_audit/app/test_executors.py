@@ -162,6 +162,7 @@ print(sorted(k[1] for k in page._env().cache.keys()))
 """
 
 
+@pytest.mark.slow  # starts worker pools
 @linux
 @pytest.mark.parametrize(("method", "compiled"), [("fork", ["report.html.j2"]), ("forkserver", [])])
 def test_a_preload_function_runs_in_the_driver_before_a_fork(
