@@ -365,7 +365,9 @@ def cmd_audit(ns: argparse.Namespace) -> int:
         tasks = fleet.plan_tasks(paths, out, staging)
         engine = "serial" if opts.engine == "local" and len(tasks) == 1 else opts.engine
         stats = fleet.FleetStats()
-        executor = executors.make_executor(engine, opts.jobs, opts.scheduler)
+        executor = executors.make_executor(
+            engine, opts.jobs, opts.scheduler, preload=_report_modules(opts)
+        )
         interrupted = False
         try:
             rows = fleet.run_fleet(
@@ -375,6 +377,7 @@ def cmd_audit(ns: argparse.Namespace) -> int:
                 lambda t, fail: summary.failed_summary(t.path, fail.message, fail.kind),
                 progress=progress_wanted(ns),
                 stats=stats,
+                cost=fleet.task_cost,
             )
         except fleet.FleetInterrupted as stop:
             # a log is finished when its outputs are complete in staging, even if its
@@ -429,6 +432,13 @@ def cmd_audit(ns: argparse.Namespace) -> int:
     if single_input:
         raise_input(failed[0].error)
     return code
+
+
+def _report_modules(opts: AuditOptions) -> tuple[str, ...]:
+    """The report modules a fleet worker imports for its first log: imported once for all
+    workers (:func:`erl_audit.app.executors.make_executor`), rerun only for files."""
+    html = ("reports.html:preload",) if opts.html else ()
+    return (*html, "reports.rerun_log") if opts.rrd and not opts.connect else html
 
 
 def _write_fleet(
@@ -571,7 +581,21 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
 }
 
 
+def _skip_final_collection() -> None:
+    """At interpreter exit, no garbage-collector walk over every object of the libraries a
+    run loaded: the final collection takes 0.3-1.5 s once pandas, pyarrow and rerun are
+    imported (0.1 s after this). Nothing relies on it: every output is closed when written
+    and objects still referenced are freed as the modules are torn down."""
+    import gc
+
+    gc.freeze()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    import atexit
+
+    atexit.unregister(_skip_final_collection)  # once, and after the libraries' own handlers
+    atexit.register(_skip_final_collection)
     parser = build_parser()
     ns = parser.parse_args(argv)
     if ns.command is None:
