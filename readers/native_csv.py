@@ -167,6 +167,12 @@ def _arrow_reason(err: Exception) -> str:
     return text
 
 
+#: whole seconds beyond which a time cannot be int64 nanoseconds; such rows get the saturated
+#: value, which DriveLog validation drops as an implausible timestamp and counts
+_MAX_WHOLE_S = 9_000_000_000
+_SATURATED_NS = np.iinfo(np.int64).max
+
+
 def _seconds_to_ns(values: npt.NDArray[Any], where: str) -> npt.NDArray[np.int64]:
     """Decimal seconds (text) to int64 ns, exactly when every value is a plain decimal."""
     text = np.asarray(values, dtype=np.str_)
@@ -174,10 +180,15 @@ def _seconds_to_ns(values: npt.NDArray[Any], where: str) -> npt.NDArray[np.int64
     if len(text) and all(_DECIMAL.match(s) for s in text.tolist()):
         whole, _, frac = np.char.partition(text, ".").T
         neg = np.char.startswith(whole, "-")
-        whole_i = np.abs(np.char.lstrip(whole, "+").astype(np.int64))
+        digits = np.char.lstrip(np.char.lstrip(np.char.lstrip(whole, "+"), "-"), "0")
+        # beyond int64 ns (± 9.2e9 s): saturated, so the model's implausible-time check
+        # drops and counts the row instead of int64 arithmetic wrapping it silently
+        big = np.char.str_len(digits) > 10
+        whole_i = np.where(big, "0", np.where(digits == "", "0", digits)).astype(np.int64)
+        big |= whole_i > _MAX_WHOLE_S
         frac9 = np.char.ljust(frac, 9, "0")
         frac_i = np.array([s[:9] for s in frac9.tolist()], dtype=np.int64)
-        ns = whole_i * 1_000_000_000 + frac_i
+        ns = np.where(big, _SATURATED_NS, whole_i * 1_000_000_000 + frac_i)
         return np.where(neg, -ns, ns).astype(np.int64)
     try:
         sec = text.astype(np.float64)
@@ -185,7 +196,10 @@ def _seconds_to_ns(values: npt.NDArray[Any], where: str) -> npt.NDArray[np.int64
         raise InputError(f"{where}: column 't_s' holds values that are not seconds.") from None
     if not np.isfinite(sec).all():
         raise InputError(f"{where}: column 't_s' has empty or non-finite values.")
-    return np.round(sec * 1e9).astype(np.int64)
+    big = np.abs(sec) > _MAX_WHOLE_S
+    ns = np.round(np.where(big, 0.0, sec) * 1e9).astype(np.int64)
+    ns[big] = np.where(sec[big] < 0, -_SATURATED_NS, _SATURATED_NS)
+    return ns
 
 
 def _read_channel(

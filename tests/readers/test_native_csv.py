@@ -184,3 +184,24 @@ def test_floats_round_trip_exactly(tmp_path: Path) -> None:
     )
     assert len(big["odometry"]) == 1
     assert ("implausible_value", 1) in [(q.kind, q.count) for q in big.quality]
+
+
+@pytest.mark.parametrize(
+    "huge",
+    ["99999999999999999999", "-99999999999999999999.5", "9300000000", "1e300"],
+)
+def test_seconds_beyond_int64_ns_are_dropped_and_counted(tmp_path: Path, huge: str) -> None:
+    # int64 ns ends at 9.22e9 s: such a t_s cannot be a time; it must neither crash the
+    # reader (OverflowError) nor wrap into a plausible-looking time
+    folder = tmp_path / "log"
+    folder.mkdir()
+    (folder / "odometry.csv").write_text(
+        f"t_s,s_m,speed_mps\n1700000000.0,0.0,1.0\n1700000000.1,0.1,1.0\n{huge},0.2,1.0\n"
+        "1700000000.2,0.2,1.0\n",
+        encoding="utf-8",
+    )
+    log = read_csv(folder)
+    base = 1_700_000_000_000_000_000
+    assert log["odometry"].t_ns.tolist() == [base, base + 100_000_000, base + 200_000_000]
+    dropped = [q for q in log.quality if q.kind == "implausible_time"]
+    assert [(q.channel, q.count) for q in dropped] == [("odometry", 1)]
