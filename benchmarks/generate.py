@@ -473,57 +473,25 @@ class Lane:
         return x, y, np.arctan2(d[:, 1], d[:, 0])
 
 
-def ode_spat_message(t_ns: int, group: int, phase: str, ends_ns: tuple[int, int, int]) -> bytes:
-    """An ODE ``OdeSpatPayload`` JSON message (the ODE's own field layout) at time t:
-    the signal group ahead with its phase and end times, three more groups held red."""
-    year0 = int(_year_start_s(t_ns)) * NS
-    moy, ms = divmod((t_ns - year0) // 1_000_000, 60_000)
-    hour = t_ns - t_ns % (3600 * NS)
-
-    def tm(e: int) -> int:
-        return int((e - hour) // (NS // 10)) % 36_000 if e > 0 else 36_001
-
-    state = "STOP_AND_REMAIN" if phase == "red" else "PROTECTED_MOVEMENT_ALLOWED"
-    movements = []
-    for g in range(1, 5):
-        st, mn, mx, lk = (
-            (state, *ends_ns) if g == group else ("STOP_AND_REMAIN", ends_ns[1], ends_ns[1], -1)
-        )
-        movements.append(
-            {
-                "movementName": None,
-                "signalGroup": g,
-                "state_time_speed": {
-                    "movementEventList": [
-                        {
-                            "eventState": st,
-                            "timing": {
-                                "startTime": None,
-                                "minEndTime": tm(mn),
-                                "maxEndTime": tm(mx),
-                                "likelyTime": tm(lk) if lk > 0 else None,
-                                "confidence": None,
-                                "nextTime": None,
-                            },
-                            "speeds": None,
-                        }
-                    ]
-                },
-                "maneuverAssistList": None,
-            }
-        )
-    msg = {
+def ode_spat_layout(
+    moy: int, ms: int, movements: list[tuple[int, str, int, int, int | None]], record_id: int
+) -> dict[str, Any]:
+    """An ODE ``OdeSpatPayload`` message (the ODE's own field layout, as a dict) of one
+    intersection at minute of year ``moy`` + ``ms``; ``movements`` are (signal group,
+    eventState, minEndTime, maxEndTime, likelyTime) with TimeMarks in tenths of a second
+    of the hour (likelyTime None: null)."""
+    return {
         "metadata": {
             "recordType": "spatTx",
             "payloadType": "us.dot.its.jpo.ode.model.OdeSpatPayload",
-            "serialId": {"streamId": "bench", "bundleSize": 1, "recordId": int(moy)},
+            "serialId": {"streamId": "bench", "bundleSize": 1, "recordId": record_id},
             "schemaVersion": 6,
             "spatSource": "V2X",
             "originIp": "10.11.81.28",
         },
         "payload": {
             "data": {
-                "timeStamp": int(moy),
+                "timeStamp": moy,
                 "name": None,
                 "intersectionStateList": {
                     "intersectionStatelist": [
@@ -532,9 +500,34 @@ def ode_spat_message(t_ns: int, group: int, phase: str, ends_ns: tuple[int, int,
                             "id": {"region": None, "id": 12101},
                             "revision": 0,
                             "status": {"failureFlash": False, "off": False},
-                            "moy": int(moy),
-                            "timeStamp": int(ms),
-                            "states": {"movementList": movements},
+                            "moy": moy,
+                            "timeStamp": ms,
+                            "states": {
+                                "movementList": [
+                                    {
+                                        "movementName": None,
+                                        "signalGroup": g,
+                                        "state_time_speed": {
+                                            "movementEventList": [
+                                                {
+                                                    "eventState": st,
+                                                    "timing": {
+                                                        "startTime": None,
+                                                        "minEndTime": mn,
+                                                        "maxEndTime": mx,
+                                                        "likelyTime": lk,
+                                                        "confidence": None,
+                                                        "nextTime": None,
+                                                    },
+                                                    "speeds": None,
+                                                }
+                                            ]
+                                        },
+                                        "maneuverAssistList": None,
+                                    }
+                                    for g, st, mn, mx, lk in movements
+                                ]
+                            },
                             "maneuverAssistList": None,
                         }
                     ]
@@ -543,6 +536,26 @@ def ode_spat_message(t_ns: int, group: int, phase: str, ends_ns: tuple[int, int,
             "dataType": "us.dot.its.jpo.ode.plugin.j2735.J2735SPAT",
         },
     }
+
+
+def ode_spat_message(t_ns: int, group: int, phase: str, ends_ns: tuple[int, int, int]) -> bytes:
+    """An ODE SPaT JSON message (:func:`ode_spat_layout`) at time t: the signal group
+    ahead with its phase and end times, three more groups held red."""
+    year0 = int(_year_start_s(t_ns)) * NS
+    moy, ms = divmod((t_ns - year0) // 1_000_000, 60_000)
+    hour = t_ns - t_ns % (3600 * NS)
+
+    def tm(e: int) -> int:
+        return int((e - hour) // (NS // 10)) % 36_000 if e > 0 else 36_001
+
+    state = "STOP_AND_REMAIN" if phase == "red" else "PROTECTED_MOVEMENT_ALLOWED"
+    movements: list[tuple[int, str, int, int, int | None]] = []
+    for g in range(1, 5):
+        st, mn, mx, lk = (
+            (state, *ends_ns) if g == group else ("STOP_AND_REMAIN", ends_ns[1], ends_ns[1], -1)
+        )
+        movements.append((g, st, tm(mn), tm(mx), tm(lk) if lk > 0 else None))
+    msg = ode_spat_layout(int(moy), int(ms), movements, int(moy))
     return json.dumps(msg, separators=(",", ":")).encode()
 
 

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 import orjson
+from generate import ode_spat_layout
 
 REAL = Path("/work/shared/data/real/ode_spat/SPATs.csv")
 NS = 1_000_000_000
@@ -26,73 +27,18 @@ T0 = 1_767_000_000 * NS
 
 
 def ode_message(i: int, t_ns: int, groups: int = 8) -> dict[str, Any]:
-    """One ODE SPaT message (OdeSpatPayload shape, as the ODE writes it) at log time t."""
+    """One ODE SPaT message (``generate.ode_spat_layout``) at log time t, ``groups``
+    movements cycling through red, green and yellow."""
     moy, ms = divmod((t_ns - 1_767_225_600 * NS) // 1_000_000, 60_000)  # 2026-01-01 UTC
     tenths = (t_ns // (NS // 10)) % 36_000
-    movements = []
+    movements: list[tuple[int, str, int, int, int | None]] = []
     for g in range(1, groups + 1):
         phase = ("STOP_AND_REMAIN", "PROTECTED_MOVEMENT_ALLOWED", "PROTECTED_CLEARANCE")[
             (i // 300 + g) % 3
         ]
         end = (tenths // 300 + 1) * 300 + g
-        movements.append(
-            {
-                "movementName": None,
-                "signalGroup": g,
-                "state_time_speed": {
-                    "movementEventList": [
-                        {
-                            "eventState": phase,
-                            "timing": {
-                                "startTime": None,
-                                "minEndTime": end % 36_000,
-                                "maxEndTime": (end + 20) % 36_000,
-                                "likelyTime": (end + 5) % 36_000,
-                                "confidence": None,
-                                "nextTime": None,
-                            },
-                            "speeds": None,
-                        }
-                    ]
-                },
-                "maneuverAssistList": None,
-            }
-        )
-    return {
-        "metadata": {
-            "logFileName": "",
-            "recordType": "spatTx",
-            "securityResultCode": "success",
-            "receivedMessageDetails": {"locationData": None, "rxSource": "NA"},
-            "payloadType": "us.dot.its.jpo.ode.model.OdeSpatPayload",
-            "serialId": {"streamId": "bench", "bundleSize": 1, "recordId": i},
-            "odeReceivedAt": "",
-            "schemaVersion": 6,
-            "spatSource": "V2X",
-            "originIp": "10.11.81.28",
-        },
-        "payload": {
-            "data": {
-                "timeStamp": int(moy),
-                "name": None,
-                "intersectionStateList": {
-                    "intersectionStatelist": [
-                        {
-                            "name": None,
-                            "id": {"region": None, "id": 12101},
-                            "revision": 0,
-                            "status": {"failureFlash": False, "off": False},
-                            "moy": int(moy),
-                            "timeStamp": int(ms),
-                            "states": {"movementList": movements},
-                            "maneuverAssistList": None,
-                        }
-                    ]
-                },
-            },
-            "dataType": "us.dot.its.jpo.ode.plugin.j2735.J2735SPAT",
-        },
-    }
+        movements.append((g, phase, end % 36_000, (end + 20) % 36_000, (end + 5) % 36_000))
+    return ode_spat_layout(int(moy), int(ms), movements, i)
 
 
 def payloads(n: int) -> tuple[list[bytes], np.ndarray]:

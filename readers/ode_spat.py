@@ -39,17 +39,21 @@ from __future__ import annotations
 import datetime as _dt
 import os
 import re
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from itertools import chain
+from operator import attrgetter, itemgetter
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, cast
 
+import msgspec
 import numpy as np
 import orjson
 
 from erl_audit.errors import InputError
 from erl_audit.model import NO_TIME, QualityIssue
 from readers import plugin
-from readers._native import get_path, loads_batch, without_gc
+from readers._json_partial import decode_partial
+from readers._native import get_path, without_gc
 from readers.plugin import I64, SKIPPED_KEY, ChannelDecoder, Columns, McapChannel
 
 __all__ = [
@@ -223,11 +227,14 @@ def _is_map(v: object) -> bool:
     return type(v) is dict or isinstance(v, Mapping)
 
 
-def decode_ode_messages(messages: list[Any], t_ns: I64) -> tuple[Columns, int, set[int]]:
+def decode_ode_messages(
+    messages: list[Any], t_ns: I64, counts: list[int] | None = None
+) -> tuple[Columns, int, set[int]]:
     """Spat rows of parsed ODE messages at log times ``t_ns``.
 
-    Returns (columns, messages skipped, intersection ids seen). One pass over the messages
-    and their movements; phases, years and the common int case are looked up, not redone.
+    Returns (columns, messages skipped, intersection ids seen); ``counts``, if given, gets
+    each message's row count. One pass over the messages and their movements; phases,
+    years and the common int case are looked up, not redone.
     """
     t_out: list[int] = []
     ref_out: list[int] = []
@@ -245,6 +252,8 @@ def decode_ode_messages(messages: list[Any], t_ns: I64) -> tuple[Columns, int, s
         data = _data(msg)
         if data is None:
             skipped += 1
+            if counts is not None:
+                counts.append(0)
             continue
         rows_before = len(groups)
         for inter in _intersections(data):
@@ -301,6 +310,8 @@ def decode_ode_messages(messages: list[Any], t_ns: I64) -> tuple[Columns, int, s
                     mins.append(TM_UNKNOWN)
                     maxs.append(TM_UNKNOWN)
                     likes.append(TM_UNKNOWN)
+        if counts is not None:
+            counts.append(len(groups) - rows_before)
         if len(groups) == rows_before:
             skipped += 1
     ref_a = np.array(ref_out, dtype=np.int64)
@@ -315,48 +326,229 @@ def decode_ode_messages(messages: list[Any], t_ns: I64) -> tuple[Columns, int, s
     return cols, skipped, ids
 
 
-#: Messages parsed at once: bounds the memory of the parsed JSON (an ODE message of 3.5 kB
-#: becomes ~30 kB of Python objects) while keeping one orjson call per sub-batch.
+#: Messages decoded at once: bounds the memory of the decoded JSON while keeping the
+#: screen of :func:`readers._json_partial.safe` one pass over the sub-batch.
 SUB_BATCH = 2048
+
+#: ints in the range in which the walk keeps them as they are (beyond it: the full parse)
+_INT = Annotated[int, msgspec.Meta(gt=-(1 << 62), lt=1 << 62)]
+_NULL_MARK: dict[object, int] = {None: TM_UNKNOWN}
+
+
+class _Timing(msgspec.Struct, gc=False):
+    minEndTime: _INT | None = None
+    maxEndTime: _INT | None = None
+    likelyTime: _INT | None = None
+
+
+class _Event(msgspec.Struct, gc=False):
+    eventState: str
+    timing: _Timing
+
+
+class _StateTimeSpeed(msgspec.Struct, gc=False):
+    movementEventList: Annotated[list[_Event], msgspec.Meta(min_length=1)]
+
+
+class _Movement(msgspec.Struct, gc=False):
+    signalGroup: _INT
+    state_time_speed: _StateTimeSpeed
+
+
+class _States(msgspec.Struct, gc=False):
+    movementList: list[_Movement]
+
+
+class _Intersection(msgspec.Struct, gc=False):
+    states: _States
+    id: Any = None
+    moy: Any = None
+    timeStamp: Any = None
+
+
+class _StateList(msgspec.Struct, gc=False):
+    intersectionStatelist: list[_Intersection]
+
+
+class _Data(msgspec.Struct, gc=False):
+    intersectionStateList: _StateList
+    timeStamp: Any = None
+
+
+class _Payload(msgspec.Struct, gc=False):
+    data: _Data
+
+
+class _Message(msgspec.Struct, gc=False):
+    """The canonical ODE layout, the fields :func:`decode_ode_messages` reads: required
+    where the walk has an alternative (a missing key, a null, another type), so that a
+    message that fits gives the walk's rows and one that does not is parsed in full."""
+
+    payload: _Payload
+
+
+_decode_canonical = msgspec.json.Decoder(_Message).decode
+_intersections_of = attrgetter("payload.data.intersectionStateList.intersectionStatelist")
+_movements_of = attrgetter("states.movementList")
+_events_of = attrgetter("state_time_speed.movementEventList")
+_MARKS = tuple(attrgetter(f"timing.{k}") for k in ("minEndTime", "maxEndTime", "likelyTime"))
+_PHASE_NAMES = ("red", "green", "yellow", "dark", "unknown")
+
+
+class _PhaseCode(dict[str, int]):
+    """eventState text -> index of its phase in _PHASE_NAMES (phase_of, looked up once)."""
+
+    def __missing__(self, state: str) -> int:
+        code = self[state] = _PHASE_NAMES.index(phase_of(state))
+        return code
+
+
+_PHASE_CODE = _PhaseCode()
+
+
+def _year_bounds(t: I64) -> tuple[I64, I64, I64] | None:
+    """Starts of the year of each time and of the years before and after it, exactly as
+    :func:`_year_starts` gives them, or None if a time is within a second of a new year or
+    out of its range (there the scalar path decides)."""
+    if not len(t) or not ((t > -(1 << 62)) & (t < (1 << 62))).all():
+        return None
+    year = t.astype("datetime64[ns]").astype("datetime64[Y]")
+    y0, y_prev, y_next = (
+        y.astype("datetime64[ns]").astype(np.int64) for y in (year, year - 1, year + 1)
+    )
+    if not ((t >= y0 + NS) & (t < y_next - NS)).all():
+        return None
+    return y0, y_prev, y_next
+
+
+def _per_intersection(msgs: list[_Message], n_inter: I64) -> list[Any]:
+    """Each message's data.timeStamp, once per intersection of the message."""
+    ts = np.empty(len(msgs), dtype=object)
+    ts[:] = [m.payload.data.timeStamp for m in msgs]
+    return list(np.repeat(ts, n_inter))
+
+
+def _ref_times(inters: list[_Intersection], data_ts: Callable[[], list[Any]], log_t: I64) -> I64:
+    """The reference time of each intersection (its moy/timeStamp, else the log time and
+    ``data_ts()``, the data.timeStamp of each), as :func:`decode_ode_messages` computes it;
+    vectorized when moy and timeStamp are ints."""
+    moy_raw = list(map(attrgetter("moy"), inters))
+    ms_raw = list(map(attrgetter("timeStamp"), inters))
+    bounds = _year_bounds(log_t)
+    if bounds is not None and {type(v) for v in moy_raw + ms_raw} == {int}:
+        moy, ms = np.array(moy_raw, dtype=np.int64), np.array(ms_raw, dtype=np.int64)
+        valid = (moy >= 0) & (moy <= 527040)
+        ms = np.where((ms >= 0) & (ms <= 60999), ms, 0)
+        off = np.where(valid, moy, 0) * (60 * NS) + ms * 1_000_000
+        cands = np.stack([y + off for y in bounds])  # in the order of _year_starts
+        pick = np.argmin(np.abs(cands - log_t), axis=0)
+        return np.where(valid, cands[pick, np.arange(len(off))], log_t)
+    years = _YearCache()
+    out: list[int] = []
+    for m, ms_v, dts, t in zip(moy_raw, ms_raw, data_ts(), log_t.tolist(), strict=True):
+        moy_i = _as_int(m)
+        if moy_i is None:
+            moy_i = _as_int(dts)
+        ref = _moy_time(moy_i, _as_int(ms_v), t, years)
+        out.append(t if ref is None else ref)
+    return np.array(out, dtype=np.int64)
+
+
+def _canonical_rows(msgs: list[_Message], t_ns: I64) -> tuple[Columns, I64]:
+    """The rows of messages in the canonical layout, column by column (C-level maps over
+    the intersections and movements); also each message's row count."""
+    lists = list(map(_intersections_of, msgs))
+    n_inter = np.fromiter(map(len, lists), np.int64, len(lists))
+    inters = list(chain.from_iterable(lists))
+    log_i = np.repeat(t_ns, n_inter)
+    ref_i = _ref_times(inters, lambda: _per_intersection(msgs, n_inter), log_i)
+    mv_lists = list(map(_movements_of, inters))
+    counts = np.fromiter(map(len, mv_lists), np.int64, len(mv_lists))
+    mvs = list(chain.from_iterable(mv_lists))
+    events = list(map(itemgetter(0), map(_events_of, mvs)))
+    ref = np.repeat(ref_i, counts)
+    tms = []
+    for get in _MARKS:  # a null TimeMark is unknown
+        marks = list(map(get, events))
+        tms.append(np.fromiter(map(_NULL_MARK.get, marks, marks), np.int64, len(marks)))
+    codes = np.fromiter(
+        map(_PHASE_CODE.__getitem__, map(attrgetter("eventState"), events)), np.int64, len(mvs)
+    )
+    if len(codes):
+        width = max(len(_PHASE_NAMES[c]) for c in np.unique(codes).tolist())
+        phase = np.array(_PHASE_NAMES, dtype=f"<U{width}")[codes]
+    else:
+        phase = np.zeros(0, dtype="<U7")
+    cols: Columns = {
+        "t_ns": np.repeat(log_i, counts),
+        "signal_group": np.array(list(map(attrgetter("signalGroup"), mvs)), dtype=np.int64),
+        "phase": phase,
+        "min_end_ns": timemark_to_ns(tms[0], ref),
+        "max_end_ns": timemark_to_ns(tms[1], ref),
+        "likely_end_ns": timemark_to_ns(tms[2], ref),
+    }
+    msg_of = np.repeat(np.arange(len(msgs)), n_inter)
+    per_msg = np.bincount(msg_of, weights=counts, minlength=len(msgs)).astype(np.int64)
+    return cols, per_msg
+
+
+def _full_parse(payloads: list[bytes], t_ns: I64) -> tuple[Columns, int, I64]:
+    """Each payload parsed whole by orjson and walked: (columns, messages lost, each row's
+    index in ``payloads``)."""
+    msgs: list[Any] = []
+    keep: list[int] = []
+    for i, p in enumerate(payloads):
+        try:
+            msgs.append(orjson.loads(p))
+            keep.append(i)
+        except orjson.JSONDecodeError:
+            pass
+    counts: list[int] = []
+    cols, skipped, _ = decode_ode_messages(msgs, t_ns[keep], counts)
+    rows_of = np.repeat(np.array(keep, dtype=np.int64), np.array(counts, dtype=np.int64))
+    return cols, len(payloads) - len(keep) + skipped, rows_of
+
+
+def _merge(parts: list[tuple[Columns, I64]]) -> Columns:
+    """Rows of several parts in the order of their messages (stable within a message);
+    parts without rows are left out (their "<U7" phase would widen the strings' dtype)."""
+    full = [p for p in parts if len(p[1])] or parts[:1]
+    if len(full) == 1:
+        return full[0][0]
+    order = np.argsort(np.concatenate([r for _, r in full]), kind="stable")
+    return {k: np.concatenate([c[k] for c, _ in full])[order] for k in full[0][0]}
 
 
 @without_gc
 def _decode_batch(payloads: list[bytes], t_ns: I64) -> Columns:
-    """One orjson call per sub-batch of :data:`SUB_BATCH` messages (each payload alone only
-    in a sub-batch where one is unreadable), with the garbage collector paused while the
-    parsed messages are alive; their rows are concatenated."""
-    t_all = np.asarray(t_ns)
+    """Spat rows of a batch of ODE messages, :data:`SUB_BATCH` at a time: those in the
+    canonical layout decoded partially (:mod:`readers._json_partial`), the others parsed
+    in full; the rows are those of :func:`decode_ode_messages` over the full parse."""
+    t_all = np.asarray(t_ns, dtype=np.int64)
     parts: list[Columns] = []
     lost = 0
     for i in range(0, len(payloads), SUB_BATCH):
         cols, n_lost = _decode_sub(payloads[i : i + SUB_BATCH], t_all[i : i + SUB_BATCH])
         parts.append(cols)
         lost += n_lost
-    full = [p for p in parts if len(p["t_ns"])] or parts[:1]
-    # (empty parts left out: their "<U7" phase would widen the strings' dtype)
-    out = full[0] if len(full) == 1 else {k: np.concatenate([p[k] for p in full]) for k in full[0]}
+    out = _merge([(p, np.full(len(p["t_ns"]), k)) for k, p in enumerate(parts)])
     if lost:
         out[SKIPPED_KEY] = np.array([lost], dtype=np.int64)
     return out
 
 
 def _decode_sub(payloads: list[bytes], t_ns: I64) -> tuple[Columns, int]:
-    bad = 0
-    try:
-        msgs = loads_batch(payloads)
-        t_keep = t_ns
-    except ValueError:
-        msgs = []
-        keep: list[int] = []
-        for i, p in enumerate(payloads):
-            try:
-                msgs.append(orjson.loads(p))
-                keep.append(i)
-            except orjson.JSONDecodeError:
-                bad += 1
-        t_keep = t_ns[keep]
-    cols, skipped, _ = decode_ode_messages(msgs, t_keep)
-    return cols, bad + skipped
+    decoded, rest = decode_partial(_decode_canonical, payloads)
+    if not rest:
+        cols, per_msg = _canonical_rows(cast(list[_Message], decoded), t_ns)
+        return cols, int(np.count_nonzero(per_msg == 0))
+    fast = [i for i, m in enumerate(decoded) if m is not None]
+    cols, per_msg = _canonical_rows([cast(_Message, decoded[i]) for i in fast], t_ns[fast])
+    fast_rows = np.repeat(np.array(fast, dtype=np.int64), per_msg)
+    slow, lost, slow_rows = _full_parse([payloads[i] for i in rest], t_ns[rest])
+    slow_rows = np.array(rest, dtype=np.int64)[slow_rows]
+    empty = int(np.count_nonzero(per_msg == 0))
+    return _merge([(cols, fast_rows), (slow, slow_rows)]), empty + lost
 
 
 def ode_spat_factory(channel: McapChannel) -> ChannelDecoder | None:

@@ -248,3 +248,170 @@ def test_generated_batches_decode_as_before(batch: list[tuple[Any, int]]) -> Non
     payloads = [m if isinstance(m, bytes) else orjson.dumps(m) for m, _ in batch]
     t = np.array(sorted(t for _, t in batch), dtype=np.int64)
     assert_same(payloads, t)
+
+
+# ------------------------------------------------- the partial decode of the canonical layout
+
+
+def _filled(raw: list[bytes]) -> list[bytes]:
+    """The real messages with their time templates filled in (moy of 2026-12-14)."""
+    return [
+        p.replace(b'"@MINUTE_OF_YEAR@"', b"499020").replace(b'"@MILLI_OF_MINUTE@"', b"1234")
+        for p in raw
+    ]
+
+
+def test_canonical_messages_are_decoded_partially(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The real ODE messages, filled in, never reach the full parse (and give its rows)."""
+    filled = _filled(_real_payloads())
+    t = int(dt.datetime(2026, 12, 14, 10, tzinfo=dt.UTC).timestamp()) * NS
+    t_ns = t + np.arange(len(filled), dtype=np.int64) * (NS // 10)
+    want = reference_decode(filled, t_ns)
+
+    def no_full_parse(*_: object) -> None:
+        raise AssertionError("a canonical message went to the full parse")
+
+    monkeypatch.setattr(ode_spat, "_full_parse", no_full_parse)
+    got = ode_spat._decode_batch(filled, t_ns)
+    assert len(got["t_ns"]) == 8 * len(filled)
+    for k, v in want.items():
+        assert got[k].dtype == v.dtype and np.array_equal(got[k], v), k
+
+
+def _reordered(obj: Any, rnd: Any) -> Any:
+    if isinstance(obj, dict):
+        keys = list(obj)
+        rnd.shuffle(keys)
+        return {k: _reordered(obj[k], rnd) for k in keys}
+    if isinstance(obj, list):
+        return [_reordered(v, rnd) for v in obj]
+    return obj
+
+
+# text edits of one canonical message: (old, new), the first occurrence replaced
+_EDITS = [
+    (b'"likelyTime":null', b'"likelyTime":null,"minEndTime":77'),  # a duplicated key
+    (b'"likelyTime":null', b'"likelyTime":null,"minEndTime":"77"'),
+    (b'"likelyTime":null', b'"likelyTime":null,"minEndTime":null'),
+    (b'"likelyTime":null', b'"likelyTime":4.0'),
+    (b'"likelyTime":null', b'"likelyTime":true'),
+    (b'"likelyTime":null', b'"likelyTime":36001'),
+    (b'"likelyTime":null', b'"likelyTime":-5'),
+    (b'"likelyTime":null,', b""),  # a missing key
+    (b'"timing":{', b'"timing":null,"x":{'),
+    (b'"eventState":"STOP_AND_REMAIN"', b'"eventState":3'),
+    (b'"eventState":"STOP_AND_REMAIN"', b'"eventState":"stop-And-Remain"'),
+    (b'"eventState":"STOP_AND_REMAIN"', b'"eventState":"STOP\\u005fAND_REMAIN"'),
+    (b'"eventState":"STOP_AND_REMAIN"', b'"eventState":null'),
+    (b'"eventState":"STOP_AND_REMAIN",', b""),
+    (b'"signalGroup":1', b'"signalGroup":4611686018427387904'),  # 2**62
+    (b'"signalGroup":1', b'"signalGroup":4611686018427387903'),
+    (b'"signalGroup":1', b'"signalGroup":"1"'),
+    (b'"signalGroup":1', b'"signalGroup":1.0'),
+    (b'"signalGroup":1,', b""),
+    (b'"movementName":null', b'"movementName":"\xc3\xa9"'),  # not ASCII
+    (b'"movementName":null', b'"movementName":"\xff"'),  # not UTF-8: unreadable
+    (b'"movementName":null', b'"movementName":"\\ud800"'),  # a lone surrogate: unreadable
+    (b'"confidence":null', b'"confidence":1e400'),  # infinite: unreadable
+    (b'"confidence":null', b'"confidence":' + b"9" * 400),
+    (b'"confidence":null', b'"confidence":12345678901234567890123'),  # a float for orjson
+    (b'"confidence":null', b'"confidence":1.5e-12'),
+    (b'"speeds":null', b'"speeds":' + b"[" * 1030 + b"]" * 1030),  # too deep: unreadable
+    (b'"speeds":null', b'"speeds":' + b"[" * 900 + b"]" * 900),
+    (b'"movementEventList":[', b'"movementEventList":[],"y":['),  # no event
+    (b'"movementList":[', b'"movementState":[],"movementList":['),
+    (b'"movementList":[', b'"movementList":null,"z":['),
+    (b'"states":{', b'"states":null,"w":{'),
+    (b'"moy":499020', b'"moy":"@MINUTE_OF_YEAR@"'),
+    (b'"moy":499020', b'"moy":null'),
+    (b'"moy":499020', b'"moy":600000'),
+    (b'"moy":499020,', b""),
+    (b'"timeStamp":1234', b'"timeStamp":99999'),
+    # the last minute of an hour: where moy / ms land decides the TimeMarks' hour
+    (b'"moy":499020,"timeStamp":1234', b'"moy":499079,"timeStamp":99999'),
+    (b'"moy":499020,"timeStamp":1234', b'"moy":499079,"timeStamp":60999'),
+    (b'"moy":499020,"timeStamp":1234', b'"moy":499079,"timeStamp":-1'),
+    (b'"moy":499020,"timeStamp":1234', b'"moy":527040,"timeStamp":59000'),
+    (b'"moy":499020,"timeStamp":1234', b'"moy":527041,"timeStamp":59000'),
+    (b'"payload":{', b'"payload":{"data":5},"payload":{'),
+    (b'"payload":{', b'"payload":7,"data":{'),
+    (b'"intersectionStatelist":[', b'"intersectionStatelist":[],"v":['),
+    (b'"intersectionStatelist":[{', b'"intersectionStatelist":[5,{'),
+    (b'"dataType"', b'"dataType":1,"dataType"'),
+    (b"}}", b"} }"),
+    (b":", b" : "),
+]
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.integers(0, 33),  # which real message
+            st.lists(st.integers(0, len(_EDITS) - 1), max_size=3),
+            st.one_of(st.none(), st.integers(0, 2**32)),  # reorder keys with this seed
+            st.booleans(),  # whitespace between the tokens
+        ),
+        min_size=1,
+        max_size=12,
+    ),
+    st.sampled_from([1, 3, 2048]),
+)
+def test_varied_canonical_messages_decode_as_the_full_parse(
+    batch: list[tuple[int, list[int], int | None, bool]], sub_batch: int
+) -> None:
+    """Real messages with edits (duplicated, missing, retyped keys, hostile tokens in fields
+    the partial decode skips), reordered keys and whitespace: the rows and the count of
+    messages lost are those of the full parse, in every sub-batch layout."""
+    import random
+
+    filled = _filled(_real_payloads())
+    payloads = []
+    for k, edits, seed, spaced in batch:
+        p = filled[k % len(filled)]
+        if seed is not None:
+            p = orjson.dumps(_reordered(orjson.loads(p), random.Random(seed)))
+        for e in edits:
+            old, new = _EDITS[e]
+            p = p.replace(old, new, 1)
+        if spaced:
+            p = p.replace(b",", b", ").replace(b":", b" :\n\t").replace(b"{", b"{\r\n")
+        payloads.append(p)
+    t0 = int(dt.datetime(2026, 12, 14, 10, tzinfo=dt.UTC).timestamp()) * NS
+    t = t0 + np.arange(len(payloads), dtype=np.int64) * (NS // 10)
+    old_sub = ode_spat.SUB_BATCH
+    ode_spat.SUB_BATCH = sub_batch
+    try:
+        assert_same(payloads, t)
+    finally:
+        ode_spat.SUB_BATCH = old_sub
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.integers(-2, 527_042),
+            st.integers(-2, 61_001),
+            st.integers(15 * 10**17, 19 * 10**17),  # 2017-2030
+            st.integers(0, 527_040),
+        ),
+        min_size=1,
+        max_size=20,
+    )
+)
+def test_reference_times_vectorized_as_one_by_one(rows: list[tuple[int, int, int, int]]) -> None:
+    """The intersections' reference times, column-wise, are those of _moy_time one by one
+    (minute of year and ms of the minute in or out of range; near a new year the one by one
+    path is taken, which the batch tests above cover)."""
+    from types import SimpleNamespace
+
+    inters = [SimpleNamespace(moy=m, timeStamp=ms) for m, ms, _, _ in rows]
+    log_t = np.array([t for _, _, t, _ in rows], dtype=np.int64)
+    want = []
+    for m, ms, t, _ in rows:
+        ref = ode_spat._moy_time(m, ms, t)
+        want.append(t if ref is None else ref)
+    data_ts = [d for *_, d in rows]
+    got = ode_spat._ref_times(inters, lambda: data_ts, log_t)  # type: ignore[arg-type]
+    assert got.tolist() == want
