@@ -56,17 +56,20 @@ def payloads(n: int) -> tuple[list[bytes], np.ndarray]:
     return [orjson.dumps(ode_message(i, int(x))) for i, x in enumerate(t.tolist())], t
 
 
-def rate(pl: list[bytes], t: np.ndarray, repeat: int = 3) -> tuple[float, int]:
+def rate(pl: list[bytes], t: np.ndarray, repeat: int = 3) -> tuple[float, float, int]:
+    """(messages per second of wall time, of CPU time (the best of ``repeat`` runs each),
+    rows per run)."""
     from readers import ode_spat
 
-    best = float("inf")
+    best = best_cpu = float("inf")
     rows = 0
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for i in range(0, len(pl), 65_536):
             rows += len(ode_spat._decode_batch(pl[i : i + 65_536], t[i : i + 65_536])["t_ns"])
         best = min(best, time.perf_counter() - t0)
-    return len(pl) / best, rows // repeat
+        best_cpu = min(best_cpu, time.process_time() - c0)
+    return len(pl) / best, len(pl) / best_cpu, rows // repeat
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -75,13 +78,14 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     pl, t = payloads(args.messages)
     size = sum(map(len, pl)) / len(pl)
-    fresh, rows = rate(pl, t)
+    fresh, fresh_cpu, rows = rate(pl, t)
     heap = [(i, float(i)) for i in range(3_000_000)]  # live objects the collector walks
-    loaded, _ = rate(pl, t)
+    loaded, loaded_cpu, _ = rate(pl, t)
     del heap
     print(
         f"{len(pl):,} messages ({size:,.0f} B each, {rows:,} rows): "
-        f"{fresh:,.0f} msg/s fresh, {loaded:,.0f} msg/s with 3M live objects"
+        f"{fresh:,.0f} msg/s fresh ({fresh_cpu:,.0f} per CPU second), "
+        f"{loaded:,.0f} msg/s with 3M live objects ({loaded_cpu:,.0f} per CPU second)"
     )
     return 0
 
