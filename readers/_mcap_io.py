@@ -45,6 +45,11 @@ and the message indexes stepped over (so the header, every chunk read, every oth
 of the data section, the summary and the footer). :func:`file_fingerprint` computes the
 same value without decoding anything.
 
+Modules: this one scans (records, chunks, damage, resync, decode dispatch in batches);
+:mod:`readers._mcap_plan` decides which chunks are not read; :mod:`readers._mcap_content`
+joins the decoded batches into columns and reports the losses (``McapContent``);
+:mod:`readers._mcap_format` parses records, :mod:`readers._mcap_hash` hashes the input.
+
 Cost of the integrity checks (STYLE.md §9): the chunk CRC (zlib.crc32 of the
 decompressed records) and the data-section CRC (one crc32 over the data section) are a few
 per cent of the read time on JSON logs; they are always on for the chunks that are read.
@@ -56,17 +61,14 @@ import hashlib
 import mmap
 import os
 import zlib
-from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 import zstandard
 
 from erl_audit.errors import InputError
-from erl_audit.model import CHANNELS, MAX_PLAUSIBLE_NS, NO_TIME, QualityIssue
+from erl_audit.model import MAX_PLAUSIBLE_NS
+from readers._mcap_content import McapContent, _assemble, _concat, _Loss
 from readers._mcap_format import (
     _CATCH,
     _CHUNK_HEAD,
@@ -104,6 +106,7 @@ from readers._mcap_format import (
     inflate,
 )
 from readers._mcap_hash import BACKGROUND_HASH_MIN, _fingerprint, _Hashes, _read_ranges, _sha256
+from readers._mcap_plan import _make_plan
 from readers.plugin import (
     DECODE_ERRORS,
     DECODER_FACTORIES,
@@ -116,6 +119,8 @@ from readers.plugin import (
     McapSchema,
 )
 
+__all__ = ["CHUNK_LIMIT", "McapContent", "file_fingerprint", "read_mcap_content"]
+
 #: The default cap on a chunk's declared uncompressed size (see ChunkLimit).
 CHUNK_LIMIT = ChunkLimit()
 _INT64_MAX = int(np.iinfo(np.int64).max)
@@ -124,139 +129,6 @@ _INT64_MAX = int(np.iinfo(np.int64).max)
 _PREFETCH = 16 << 20
 #: A JSON attachment larger than this is not a route and is not read.
 _ATTACHMENT_MAX = 16 << 20
-
-
-@dataclass
-class _Loss:
-    kind: str  # chunk | truncated | unreadable | record | data_crc | no_footer
-    offset: int
-    nbytes: int
-    reason: str
-    t_start: int | None = None
-    t_end: int | None = None
-    messages: int | None = None  # messages known lost (message index), when known
-    severity: str = "major"
-
-
-@dataclass
-class McapContent:
-    """What one pass over an MCAP file produced."""
-
-    columns: dict[str, Columns]
-    channel_map: dict[str, str]
-    metadata: dict[str, dict[str, str]]
-    quality: list[QualityIssue]
-    undecoded: dict[str, int]
-    salvage: dict[str, object]
-    sha256: str  # of the whole file; "" when chunks of unneeded topics were not read
-    profile: str = ""
-    library: str = ""
-    decoders: dict[str, str] = field(default_factory=dict)
-    fingerprint: str = ""  # "sha256:<hex>" when chunks were not read (module docstring)
-    #: Small JSON attachments (name -> bytes), e.g. a GeoJSON route.
-    attachments: dict[str, bytes] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class _Plan:
-    """What a scan with chunks of unneeded channels does not read."""
-
-    unneeded: dict[int, _IndexedChunk]  # the chunks not read, by offset
-    #: where the walk resumes after the chunk at an offset: past the chunk (and its message
-    #: indexes) for a chunk not read; past the message indexes of a chunk read intact
-    resume: dict[int, int]
-    ends: dict[int, int]  # where each chunk record ends, by offset (as indexed)
-    unread: list[tuple[int, int]]  # the byte ranges not read, in file order
-
-
-def _make_plan(
-    mm: mmap.mmap | bytes,
-    summary: _Summary,
-    needed: Callable[[McapChannel], bool],
-) -> _Plan | None:
-    """The chunks that hold only channels nothing decodes, or None when there are none.
-
-    A chunk qualifies when its index names its channels and their message counts, every
-    one a summary channel ``needed`` says no to. Without a summary CRC, a Chunk record of
-    the indexed length must start at its offset, and the message indexes are walked; with
-    one, the index is trusted and the message indexes (16 bytes a message, not needed
-    unless a chunk is lost) are stepped over too. None qualifies when the counts exceed
-    the statistics'.
-    """
-    size = len(mm)
-    wanted = {cid: needed(ch) for cid, ch in summary.channels.items()}
-
-    def sane(c: _IndexedChunk) -> bool:
-        return c.start >= 8 and c.length > 9 and c.end <= c.index_end <= size
-
-    unneeded: dict[int, _IndexedChunk] = {}
-    for c in summary.chunks:
-        if c.counts and sane(c) and all(wanted.get(cid, True) is False for cid in c.counts):
-            unneeded[c.start] = c
-    if not unneeded:
-        return None
-    if not summary.crc_checked:
-        for start in unneeded:
-            _advise(mm, mmap.MADV_WILLNEED, start, 9)
-        unneeded = {
-            k: c for k, c in unneeded.items() if _REC.unpack_from(mm, k) == (OP_CHUNK, c.length - 9)
-        }
-    if summary.channel_counts is not None:
-        total: dict[int, int] = {}
-        for c in unneeded.values():
-            for cid, n in (c.counts or {}).items():
-                total[cid] = total.get(cid, 0) + n
-        if any(n > summary.channel_counts.get(cid, 0) for cid, n in total.items()):
-            return None
-    if not unneeded:
-        return None
-    resume: dict[int, int] = {}
-    ends: dict[int, int] = {}
-    unread: list[tuple[int, int]] = []
-    pos = 0
-    for c in summary.chunks:
-        if c.start < pos:
-            return None  # overlapping index entries: do not trust them
-        if c.start in unneeded:
-            resume[c.start] = c.index_end if summary.crc_checked else c.end
-            unread.append((c.start, resume[c.start]))
-        elif summary.crc_checked and c.counts is not None and sane(c) and c.index_end > c.end:
-            resume[c.start] = c.index_end
-            unread.append((c.end, c.index_end))
-        pos = max(c.end, resume.get(c.start, c.end))
-        ends[c.start] = c.end
-    return _Plan(unneeded, resume, ends, unread)
-
-
-def _fill(kind: str, n: int) -> npt.NDArray[Any]:
-    if kind == "float":
-        return np.full(n, np.nan)
-    if kind == "time":
-        return np.full(n, NO_TIME, dtype=np.int64)
-    if kind == "int":
-        return np.full(n, -1, dtype=np.int64)
-    if kind == "bool":
-        return np.zeros(n, dtype=bool)
-    return np.full(n, "", dtype=np.str_)
-
-
-def _concat(channel: str, parts: list[Columns]) -> Columns:
-    """Join decoded batches; a column missing from some batches is filled ("not given")."""
-    if len(parts) == 1:
-        return parts[0]
-    spec = CHANNELS.get(channel)  # None: an auxiliary channel ("_imu"), floats only
-    names: list[str] = []
-    for part in parts:
-        names.extend(k for k in part if k not in names)
-    out: Columns = {}
-    for name in names:
-        col = spec.column(name) if spec is not None else None
-        kind = (
-            "time" if name in ("t_ns", "stamp_ns") else (col.kind if col is not None else "float")
-        )
-        pieces = [part[name] if name in part else _fill(kind, len(part["t_ns"])) for part in parts]
-        out[name] = np.concatenate(pieces)
-    return out
 
 
 class _Scan:
@@ -886,193 +758,3 @@ def file_fingerprint(
             return _sha256(mm)
     except OSError as err:
         raise InputError(f"File {str(p)!r} cannot be read ({err.strerror}).") from None
-
-
-def _assemble(
-    scan: _Scan, name: str, sha: str, aux: bool = False, fingerprint: str = ""
-) -> McapContent:
-    recovered_ids = {cid: scan.msg_count.get(cid, 0) for cid in scan.parts}
-    n_msgs = _messages_recovered(scan)
-    by_channel: dict[str, list[int]] = {}
-    for cid, dec in scan.decoders.items():
-        if dec.channel.startswith("_") and not aux:
-            continue
-        if scan.parts[cid]:
-            by_channel.setdefault(dec.channel, []).append(cid)
-    quality: list[QualityIssue] = []
-    columns: dict[str, Columns] = {}
-    channel_map: dict[str, str] = {}
-    decoders: dict[str, str] = {}
-    for channel, cids in by_channel.items():
-        cids.sort(key=lambda c: (-recovered_ids[c], c))
-        keep = cids[0]
-        cols = _concat(channel, scan.parts[keep])
-        t = cols["t_ns"]
-        if len(t) > 1 and bool(np.any(t[1:] < t[:-1])):
-            order = np.argsort(t, kind="stable")  # file order is not log-time order in MCAP
-            cols = {k: v[order] for k, v in cols.items()}
-        columns[channel] = cols
-        channel_map[channel] = scan.channels[keep].topic
-        decoders[channel] = scan.decoders[keep].name
-        for other in cids[1:]:
-            quality.append(
-                QualityIssue(
-                    channel,
-                    "skipped",
-                    recovered_ids[other],
-                    f"topic {scan.channels[other].topic!r} also feeds channel {channel!r}; "
-                    f"kept {channel_map[channel]!r}, ignored {recovered_ids[other]} message(s)",
-                    severity="info",
-                )
-            )
-    for cid, bad in scan.undecodable.items():
-        if bad:
-            dec = scan.decoders[cid]
-            quality.append(
-                QualityIssue(
-                    dec.channel,
-                    "skipped",
-                    bad,
-                    f"{bad} message(s) on {scan.channels[cid].topic!r} could not be decoded and were skipped",
-                    severity="major" if not scan.parts[cid] else "minor",
-                )
-            )
-    for cid, (what, k) in scan.redefined.items():
-        ch = scan.decoders.get(cid)
-        quality.append(
-            QualityIssue(
-                ch.channel if ch is not None else "*",
-                "redefined",
-                k,
-                f"{what}; the {k} message(s) after it were not decoded",
-                severity="major",
-            )
-        )
-    counted = dict(scan.skipped)
-    for cid, n in scan.unread.items():
-        counted[cid] = counted.get(cid, 0) + n
-    undecoded = {
-        (scan.channels.get(c) or scan.summary_channels[c]).topic: n
-        for c, n in sorted(counted.items())
-    }
-    orphaned = sum(len(t) for _, t in scan.orphans.values())
-    salvage = _salvage_summary(scan, n_msgs, orphaned)
-    quality.extend(_loss_issues(scan, n_msgs, orphaned))
-    if not columns:
-        if scan.losses and n_msgs == 0:
-            raise InputError(
-                f"MCAP file {name!r} is damaged beyond use: no message could be recovered "
-                f"({scan.losses[0].reason})."
-            )
-        topics = (
-            ", ".join(
-                f"{ch.topic} ({ch.schema.name if ch.schema else 'no schema'})"
-                for ch in scan.channels.values()
-            )
-            or "none"
-        )
-        raise InputError(
-            f"MCAP file {name!r} has no channel erl-audit can decode (channels: {topics}); "
-            "give a mapping for its topics."
-        )
-    return McapContent(
-        columns=columns,
-        channel_map=channel_map,
-        metadata=scan.metadata,
-        quality=quality,
-        undecoded=undecoded,
-        salvage=salvage,
-        sha256=sha,
-        profile=scan.profile,
-        library=scan.library,
-        decoders=decoders,
-        fingerprint=fingerprint,
-        attachments=dict(scan.attachments),
-    )
-
-
-def _messages_recovered(scan: _Scan) -> int:
-    """Messages read intact: decoded (or rejected by their decoder) plus counted-only ones."""
-    return sum(scan.msg_count.values()) + sum(scan.skipped.values()) + sum(scan.unread.values())
-
-
-def _salvage_summary(scan: _Scan, recovered: int, orphaned: int) -> dict[str, object]:
-    serious = [x for x in scan.losses if x.severity == "major"]
-    known = [x.messages for x in serious if x.messages is not None]
-    lost: int | None
-    if scan.stats_count is not None:
-        lost = max(scan.stats_count - recovered, 0)
-    elif serious and len(known) == len(serious):
-        lost = sum(known)
-    else:
-        lost = None if serious else 0
-    out: dict[str, object] = {
-        "messages_recovered": recovered,
-        "messages_lost": lost,
-        "chunks_read": scan.chunks_ok,
-        "chunks_skipped": sum(1 for x in scan.losses if x.kind == "chunk"),
-        "bytes_unreadable": sum(x.nbytes for x in scan.losses),
-        "truncated": any(x.kind in ("truncated", "no_footer") for x in scan.losses),
-        "orphaned_messages": orphaned,
-        "summary_present": scan.footer,
-    }
-    if scan.unneeded:
-        out["chunks_not_read"] = scan.chunks_unread
-        out["data_crc"] = (
-            f"not verified ({scan.chunks_unread} chunk(s) of unneeded topics not read)"
-        )
-    return out
-
-
-def _loss_issues(scan: _Scan, recovered: int, orphaned: int) -> list[QualityIssue]:
-    out: list[QualityIssue] = []
-    for loss in scan.losses:
-        what = {
-            "chunk": "a chunk was skipped",
-            "truncated": "the file is truncated",
-            "unreadable": "unreadable bytes were skipped",
-            "record": "a record was skipped",
-            "data_crc": "the data section CRC does not match",
-            "no_footer": "the file has no footer",
-        }[loss.kind]
-        lost = (
-            f"{loss.messages} message(s) lost"
-            if loss.messages is not None
-            else "messages lost: unknown"
-        )
-        if loss.kind in ("data_crc", "record") or (
-            loss.kind == "no_footer" and loss.severity == "minor"
-        ):
-            lost = "no message lost"
-        span = ""
-        if loss.t_start is not None or loss.t_end is not None:
-            a = "?" if loss.t_start is None else str(loss.t_start)
-            b = "end of log" if loss.t_end is None else str(loss.t_end)
-            span = f", between t_ns {a} and {b}"
-        out.append(
-            QualityIssue(
-                channel="*",
-                kind="corruption",
-                count=loss.messages
-                if loss.messages is not None
-                else (1 if loss.severity == "major" else 0),
-                detail=(
-                    f"{what} at byte {loss.offset}: {loss.reason} ({loss.nbytes} byte(s) unreadable, "
-                    f"{lost}{span}); {recovered} message(s) recovered from the file"
-                ),
-                t_start_ns=loss.t_start,
-                t_end_ns=loss.t_end,
-                severity=loss.severity,
-            )
-        )
-    if orphaned:
-        out.append(
-            QualityIssue(
-                "*",
-                "corruption",
-                orphaned,
-                f"{orphaned} message(s) belong to channels whose definition was lost and were skipped",
-                severity="major",
-            )
-        )
-    return out

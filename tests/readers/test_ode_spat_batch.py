@@ -289,20 +289,20 @@ def _reordered(obj: Any, rnd: Any) -> Any:
 
 
 # text edits of one canonical message: (old, new), the first occurrence replaced
+def _values(key: bytes, old: bytes, *new: bytes) -> list[tuple[bytes, bytes]]:
+    """Edits that give ``"key":old`` each of the ``new`` value texts."""
+    return [(b'"' + key + b'":' + old, b'"' + key + b'":' + v) for v in new]
+
+
 _EDITS = [
-    (b'"likelyTime":null', b'"likelyTime":null,"minEndTime":77'),  # a duplicated key
-    (b'"likelyTime":null', b'"likelyTime":null,"minEndTime":"77"'),
-    (b'"likelyTime":null', b'"likelyTime":null,"minEndTime":null'),
-    (b'"likelyTime":null', b'"likelyTime":4.0'),
-    (b'"likelyTime":null', b'"likelyTime":true'),
-    (b'"likelyTime":null', b'"likelyTime":36001'),
-    (b'"likelyTime":null', b'"likelyTime":-5'),
+    # a duplicated key, a retyped or out-of-range value
+    *_values(b"likelyTime", b"null", b'null,"minEndTime":77', b'null,"minEndTime":"77"'),
+    *_values(b"likelyTime", b"null", b'null,"minEndTime":null', b"4.0", b"true", b"36001"),
+    *_values(b"likelyTime", b"null", b"-5"),
     (b'"likelyTime":null,', b""),  # a missing key
     (b'"timing":{', b'"timing":null,"x":{'),
-    (b'"eventState":"STOP_AND_REMAIN"', b'"eventState":3'),
-    (b'"eventState":"STOP_AND_REMAIN"', b'"eventState":"stop-And-Remain"'),
-    (b'"eventState":"STOP_AND_REMAIN"', b'"eventState":"STOP\\u005fAND_REMAIN"'),
-    (b'"eventState":"STOP_AND_REMAIN"', b'"eventState":null'),
+    *_values(b"eventState", b'"STOP_AND_REMAIN"', b"3", b'"stop-And-Remain"', b"null"),
+    *_values(b"eventState", b'"STOP_AND_REMAIN"', b'"STOP\\u005fAND_REMAIN"'),
     (b'"eventState":"STOP_AND_REMAIN",', b""),
     (b'"signalGroup":1', b'"signalGroup":4611686018427387904'),  # 2**62
     (b'"signalGroup":1', b'"signalGroup":4611686018427387903'),
