@@ -514,13 +514,12 @@ def without_gc(fn: Callable[_P, _R]) -> Callable[_P, _R]:
 
 
 def loads_batch(payloads: list[bytes]) -> list[Any]:
-    """Every payload parsed as one JSON value, in one orjson call over the joined batch.
+    """Every payload parsed as one JSON value, one orjson call each (as fast as one call
+    over the joined batch, which took payloads that are not JSON alone but join into
+    valid elements, e.g. ``{"a":"`` and ``"}``).
 
     Raises ValueError (orjson's error is one) when a payload is not exactly one value."""
-    rows = orjson.loads(b"[" + b",".join(payloads) + b"]")
-    if not isinstance(rows, list) or len(rows) != len(payloads):
-        raise ValueError("a payload is not one JSON value")
-    return rows
+    return list(map(orjson.loads, payloads))
 
 
 def get_path(obj: Any, *path: str) -> Any:
