@@ -12,6 +12,7 @@ import numpy.typing as npt
 
 from erl_audit.errors import InputError
 from erl_audit.model import CHANNELS, NO_TIME, QualityIssue
+from erl_audit.numbers import count_words
 from readers.plugin import Columns
 
 if TYPE_CHECKING:
@@ -113,7 +114,7 @@ def _assemble(
                     "skipped",
                     recovered_ids[other],
                     f"topic {scan.channels[other].topic!r} also feeds channel {channel!r}; "
-                    f"kept {channel_map[channel]!r}, ignored {recovered_ids[other]} message(s)",
+                    f"kept {channel_map[channel]!r}, ignored {count_words(recovered_ids[other], 'message')}",
                     severity="info",
                 )
             )
@@ -125,7 +126,7 @@ def _assemble(
                     dec.channel,
                     "skipped",
                     bad,
-                    f"{bad} message(s) on {scan.channels[cid].topic!r} could not be decoded and were skipped",
+                    f"{count_words(bad, 'message')} on {scan.channels[cid].topic!r} could not be decoded and were skipped",
                     severity="major" if not scan.parts[cid] else "minor",
                 )
             )
@@ -136,7 +137,7 @@ def _assemble(
                 ch.channel if ch is not None else "*",
                 "redefined",
                 k,
-                f"{what}; the {k} message(s) after it were not decoded",
+                f"{what}; the {count_words(k, 'message')} after it were not decoded",
                 severity="major",
             )
         )
@@ -211,7 +212,7 @@ def _salvage_summary(scan: _Scan, recovered: int, orphaned: int) -> dict[str, ob
     if scan.unneeded:
         out["chunks_not_read"] = scan.chunks_unread
         out["data_crc"] = (
-            f"not verified ({scan.chunks_unread} chunk(s) of unneeded topics not read)"
+            f"not verified ({count_words(scan.chunks_unread, 'chunk')} of unneeded topics not read)"
         )
     return out
 
@@ -228,7 +229,7 @@ def _loss_issues(scan: _Scan, recovered: int, orphaned: int) -> list[QualityIssu
             "no_footer": "the file has no footer",
         }[loss.kind]
         lost = (
-            f"{loss.messages} message(s) lost"
+            f"{count_words(loss.messages, 'message')} lost"
             if loss.messages is not None
             else "messages lost: unknown"
         )
@@ -249,8 +250,8 @@ def _loss_issues(scan: _Scan, recovered: int, orphaned: int) -> list[QualityIssu
                 if loss.messages is not None
                 else (1 if loss.severity == "major" else 0),
                 detail=(
-                    f"{what} at byte {loss.offset}: {loss.reason} ({loss.nbytes} byte(s) unreadable, "
-                    f"{lost}{span}); {recovered} message(s) recovered from the file"
+                    f"{what} at byte {loss.offset}: {loss.reason} ({count_words(loss.nbytes, 'byte')} unreadable, "
+                    f"{lost}{span}); {count_words(recovered, 'message')} recovered from the file"
                 ),
                 t_start_ns=loss.t_start,
                 t_end_ns=loss.t_end,
@@ -263,7 +264,7 @@ def _loss_issues(scan: _Scan, recovered: int, orphaned: int) -> list[QualityIssu
                 "*",
                 "corruption",
                 orphaned,
-                f"{orphaned} message(s) belong to channels whose definition was lost and were skipped",
+                f"{count_words(orphaned, 'message')} belong to channels whose definition was lost and were skipped",
                 severity="major",
             )
         )

@@ -28,6 +28,7 @@ import numpy.typing as npt
 from erl_audit.energy import SMOOTH_WINDOW_S, SPEED_DERIVATIVE, local_linear_fit
 from erl_audit.errors import InputError
 from erl_audit.model import POSITION_CHANNELS, QualityIssue, Route
+from erl_audit.numbers import count_words
 from erl_audit.plausibility import plausible_geo
 from readers import routes
 from readers.plugin import Columns
@@ -256,7 +257,7 @@ def _off_route_issue(name: str, c: Columns, pr: routes.Projection, off_m: float)
     t = np.asarray(c["t_ns"], dtype=np.int64)[pr.off_route]
     never = n_off >= NOT_THIS_ROUTE_SHARE * n
     detail = (
-        f"{n_off} of {n} sample(s) lie off the route (beyond its ends or more than {off_m:g} m "
+        f"{n_off} of {count_words(n, 'sample')} lie off the route (beyond its ends or more than {off_m:g} m "
         "from the centerline)"
     )
     if never:

@@ -35,6 +35,7 @@ from erl_audit.model import (
     QualityIssue,
     Route,
 )
+from erl_audit.numbers import count_words
 from readers import _native, routes
 from readers._native import meta_fields, metadata_record
 from readers.frame import finish_channels, resolve_route
@@ -257,7 +258,7 @@ def _read_channel(
                 spec.name,
                 "non_finite",
                 n_bad,
-                f"{n_bad} row(s) with empty time or required values dropped",
+                f"{count_words(n_bad, 'row')} with empty time or required values dropped",
             )
         )
         table = table.filter(pa.array(keep))

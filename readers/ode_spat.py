@@ -51,6 +51,7 @@ import orjson
 
 from erl_audit.errors import InputError
 from erl_audit.model import NO_TIME, QualityIssue
+from erl_audit.numbers import count_words
 from readers import plugin
 from readers._json_partial import decode_partial
 from readers._native import get_path, without_gc
@@ -666,7 +667,7 @@ def read_spat_file(
                 "spat",
                 "skipped",
                 lost,
-                f"{lost} of {len(lines)} line(s) in {p.name} skipped ({bad} unreadable, "
+                f"{lost} of {count_words(len(lines), 'line')} in {p.name} skipped ({bad} unreadable, "
                 f"{skipped} without SPaT movements, {timeless} without a usable time)",
             )
         )

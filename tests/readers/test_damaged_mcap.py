@@ -117,7 +117,8 @@ def test_truncated_file_is_read_up_to_the_cut(
     assert issue.t_end_ns is None  # the loss runs to the end of the log
     last_good = max(c.t_end for c in chunks if c.end <= cut)
     assert issue.t_start_ns == last_good
-    assert f"{sum(expected.values())} message(s) recovered" in issue.detail
+    assert sum(expected.values()) > 1
+    assert f"{sum(expected.values())} messages recovered" in issue.detail
 
 
 def test_flipped_bytes_inside_a_chunk_skip_that_chunk_only(tmp_path: Path, good_mcap: Path) -> None:

@@ -220,7 +220,8 @@ def test_skipped_chunks_are_never_touched_but_damage_to_a_needed_one_is_reported
     salvage = log.meta.extra["salvage"]
     assert isinstance(salvage, dict)
     assert salvage["chunks_not_read"] == len(only)
-    assert salvage["data_crc"] == f"not verified ({len(only)} chunk(s) of unneeded topics not read)"
+    assert len(only) > 1
+    assert salvage["data_crc"] == f"not verified ({len(only)} chunks of unneeded topics not read)"
     assert salvage["chunks_skipped"] == 1
     # the statistics minus what was read and counted: exactly the damaged chunk's messages
     with blob_mcap.open("rb") as fh:
