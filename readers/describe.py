@@ -27,6 +27,7 @@ from erl_audit.config import AuditConfig
 from erl_audit.energy import acceleration_source
 from erl_audit.errors import InputError
 from erl_audit.model import CHANNELS, DriveLog, Route
+from erl_audit.numbers import count_words
 from erl_audit.plausibility import boot_clock
 from erl_audit.timeline import belief_plan
 from readers import _mcap_io, _native
@@ -290,7 +291,7 @@ def describe(
         logs = readers.find_logs(p)
         if logs:
             parts = [
-                f"folder {str(p)!r}: {len(logs)} log(s)",
+                f"folder {str(p)!r}: {count_words(len(logs), 'log')}",
                 *(describe(q, mapping=lmap, route=route, config=config) for q in logs),
             ]
             return ("\n\n" + "=" * 72 + "\n").join(parts)
@@ -325,7 +326,9 @@ def _write_template(
         raise InputError(
             f"The mapping template {str(t)!r} cannot be written ({err.strerror})."
         ) from None
-    return f"wrote a mapping template to {str(t)!r} ({len(inferred)} channel(s) proposed)"
+    return (
+        f"wrote a mapping template to {str(t)!r} ({count_words(len(inferred), 'channel')} proposed)"
+    )
 
 
 def _mcap_lines(

@@ -28,6 +28,7 @@ from types import FrameType, TracebackType
 from typing import Literal
 
 from erl_audit.errors import InputError, UsageError
+from erl_audit.numbers import count_words
 
 __all__ = ["ViewerHandle", "run_view", "serve_viewer"]
 
@@ -356,7 +357,9 @@ def run_view(
                 say(f"Rerun web viewer (127.0.0.1 only): {handle.url}")
                 say("Press Ctrl-C to stop.")
             else:
-                say(f"Opened {len(handle.files)} recording(s) in the native Rerun viewer.")
+                say(
+                    f"Opened {count_words(len(handle.files), 'recording')} in the native Rerun viewer."
+                )
             code = handle.wait()
             return 0 if code in (0, -signal.SIGTERM, -signal.SIGINT) else code
         except KeyboardInterrupt:

@@ -18,6 +18,7 @@ from typing import Any
 
 from erl_audit.app.outdir import write_text_atomic
 from erl_audit.app.terminal import cell
+from erl_audit.numbers import count_words
 from erl_audit.result import FINDING_KINDS, SEVERITY_RANK
 from erl_audit.summary import VERDICT_ORDER, LogSummary, pooled_rates, severity_order
 from erl_audit.wording import fmt_num
@@ -120,7 +121,7 @@ def summary_markdown(data: Mapping[str, Any], rows: Sequence[LogSummary]) -> str
         "## erl-audit",
         "",
         f"**exit {code}** ({data['exit_meaning']}); --fail-on {data['fail_on']}. "
-        f"{logs['done']} of {logs['planned']} log(s): {logs['audited']} audited, "
+        f"{logs['done']} of {count_words(logs['planned'], 'log')}: {logs['audited']} audited, "
         f"{logs['skipped']} unchanged, {logs['failed']} could not be read. "
         f"Verdicts: {verdicts or 'none'}.",
         "",

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 from erl_audit.app import report as report_command
 from erl_audit.app.arguments import add_out, add_paths
 from erl_audit.app.diff.command import add_diff_parser, run_diff
+from erl_audit.numbers import count_words
 
 if TYPE_CHECKING:
     from _typeshed import SupportsWrite
@@ -412,7 +413,7 @@ def cmd_audit(ns: argparse.Namespace) -> int:
         write_ci_files(rows, out, exit_code=code, fail_on=opts.fail_on, planned=len(tasks))
     if interrupted:
         say(
-            f"interrupted: {len(rows)} of {len(tasks)} log(s) finished and are kept in "
+            f"interrupted: {len(rows)} of {count_words(len(tasks), 'log')} finished and are kept in "
             f"{out} (indexed in {out / 'index.html'}); run the same command again to audit "
             "the others.",
             err=True,
@@ -423,7 +424,7 @@ def cmd_audit(ns: argparse.Namespace) -> int:
         say(table_i(rows))
         say(
             f"{len(rows) - n_skip - len(failed)} audited, {n_skip} unchanged (skipped), "
-            f"{len(failed)} failed; {len(ignored)} other file(s) ignored; "
+            f"{len(failed)} failed; {count_words(len(ignored), 'other file')} ignored; "
             f"fleet index: {out / 'index.html'}",
             err=True,
         )
@@ -488,7 +489,7 @@ def cmd_simulate(ns: argparse.Namespace) -> int:
             if "csv" in formats:
                 write_csv(log, out / f"{name}_csv")
                 n += 1
-    say(f"wrote {n} log(s) to {out}")
+    say(f"wrote {count_words(n, 'log')} to {out}")
     return EXIT_OK
 
 

@@ -21,6 +21,7 @@ from typing import Any, TypeVar
 
 from erl_audit.app.executors import FleetExecutor, JobFailure, guarded
 from erl_audit.app.outdir import replace_folder, write_text_atomic
+from erl_audit.numbers import count_words
 from erl_audit.summary import LogSummary
 
 T = TypeVar("T")
@@ -262,7 +263,7 @@ class FleetInterrupted(Exception):
 
     def __init__(self, results: list[Any]) -> None:
         done = sum(1 for r in results if r is not None)
-        super().__init__(f"interrupted after {done} of {len(results)} item(s)")
+        super().__init__(f"interrupted after {done} of {count_words(len(results), 'item')}")
         self.results = results
 
 

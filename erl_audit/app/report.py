@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 from erl_audit.app.arguments import add_paths
 from erl_audit.app.exit_codes import EXIT_OK
 from erl_audit.errors import UsageError
+from erl_audit.numbers import count_words
 
 if TYPE_CHECKING:
     from erl_audit.summary import LogSummary
@@ -108,7 +109,9 @@ def cmd_report(ns: argparse.Namespace) -> int:
 
             write_index(rows, out / "index.html")
             n = sum(1 for r in rows if not r.error)
-            print(f"rebuilt {n} log report(s) and {out / 'index.html'}", file=sys.stderr)
+            print(
+                f"rebuilt {count_words(n, 'log report')} and {out / 'index.html'}", file=sys.stderr
+            )
         else:
             raise UsageError(
                 f"{str(out)!r} is neither an audit folder (audit.json) nor a fleet folder "

@@ -16,6 +16,7 @@ from erl_audit.app.exit_codes import (
 from erl_audit.app.outdir import locked_run, prepare_out_dir, write_atomic
 from erl_audit.app.pipeline import find_logs, load_config, open_log
 from erl_audit.app.terminal import cell, progress_wanted, say
+from erl_audit.numbers import count_words
 
 
 def sweep_one(task: Any) -> Any:
@@ -85,7 +86,7 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
         say(tb, err=True)
     if not ns.quiet:
         say(
-            f"{len(results) - len(failed)} log(s) swept over {len(points)} point(s), "
+            f"{count_words(len(results) - len(failed), 'log')} swept over {count_words(len(points), 'point')}, "
             f"{len(failed)} failed; {out / 'sweep.html'}",
             err=True,
         )

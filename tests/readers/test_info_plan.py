@@ -69,7 +69,7 @@ def test_info_on_a_folder_lists_every_log(tmp_path: Path) -> None:
         else:
             shutil.copy(src, tmp_path / name)
     text = readers.describe(tmp_path)
-    assert text.startswith(f"folder {str(tmp_path)!r}: 2 log(s)")
+    assert text.startswith(f"folder {str(tmp_path)!r}: 2 logs")
     assert text.count("reads as: log") == 2
     assert "S0_eco_only" in text and "S3_erl_gated" in text
 

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from erl_audit.errors import InputError, UsageError
+from erl_audit.numbers import count_words
 
 #: the revocation tolerance when a side does not record its configuration (sweep points)
 DEFAULT_TOLERANCE_S = 0.5
@@ -187,7 +188,7 @@ def _read_fleet(root: Path) -> tuple[list[LogAudit], list[str]]:
     stray = [p.name for p in subs if p.name not in listed]
     if stray:
         notes.append(
-            f"{root}: {len(stray)} log folder(s) not in logs.parquet (left by an earlier run "
+            f"{root}: {count_words(len(stray), 'log folder')} not in logs.parquet (left by an earlier run "
             f"for other inputs) not compared: {', '.join(stray)}."
         )
     return logs, notes
@@ -284,7 +285,7 @@ def _read_sweep_point(root: Path, sel: str) -> AuditSet:
         failed = sum(int(r["failed"]) for r in srows if int(r["point"]) == point)
         if failed:
             notes.append(
-                f"{failed} log(s) of the sweep could not be read and are not in its tables."
+                f"{count_words(failed, 'log')} of the sweep could not be read and are not in its tables."
             )
     notes.append("A sweep keeps no timeline: its trust traces cannot be overlaid.")
     return AuditSet(f"{root}{POINT_SEP}{sel}", "sweep point", tuple(logs), tuple(notes), pt)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from erl_audit.app.diff.result import Diff
 from erl_audit.app.diff.rows import listed, log_row, summary_counts
+from erl_audit.numbers import count_words
 
 
 def _rows(diff: Diff) -> list[tuple[str, ...]]:
@@ -12,7 +13,11 @@ def _rows(diff: Diff) -> list[tuple[str, ...]]:
 
 def _shared_only(diff: Diff) -> str:
     n = sum(1 for d in diff.logs if d.status == "other" and not listed(d, diff.common))
-    return f"{n} log(s) differ only in the manifest changes every log shares" if n else ""
+    return (
+        f"{count_words(n, 'log')} {'differs' if n == 1 else 'differ'} only in the manifest changes every log shares"
+        if n
+        else ""
+    )
 
 
 def _summary_lines(diff: Diff) -> list[str]:
@@ -28,7 +33,7 @@ def _summary_lines(diff: Diff) -> list[str]:
     lines.append(
         f"{s['decision_changed']} with verdict or trigger changed, "
         f"{s['other']} with other changes, {s['same']} unchanged; "
-        f"{s['regressions']} regression(s) in {s['regression']} log(s)"
+        f"{count_words(s['regressions'], 'regression')} in {count_words(s['regression'], 'log')}"
     )
     return lines
 

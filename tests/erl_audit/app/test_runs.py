@@ -219,7 +219,7 @@ def test_ctrl_c_keeps_finished_logs_and_the_next_run_resumes(
     assert proc.returncode == EXIT_INTERRUPTED, err
     kept = _log_folders(out)
     assert 2 <= len(kept) < 10
-    assert f"interrupted: {len(kept)} of 10 log(s) finished and are kept in" in err
+    assert f"interrupted: {len(kept)} of 10 logs finished and are kept in" in err
     assert "Traceback" not in err
     assert sorted(_statuses(out)) == kept
     page = (out / "index.html").read_text(encoding="utf-8")

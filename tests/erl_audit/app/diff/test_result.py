@@ -80,4 +80,4 @@ def test_mismatched_tool_versions_are_reported(
     assert f"tool_version 0.0.1 → {__version__}" in printed
     # with one log the change is shared by every log: printed once, the log counted, not listed
     assert not lg["listed"] and doc["common_manifest"] == lg["manifest"]
-    assert "1 log(s) differ only in the manifest changes every log shares" in printed
+    assert "1 log differs only in the manifest changes every log shares" in printed
