@@ -774,8 +774,6 @@ def gated_instead(ap: ApproachResult, t_r_s: float, a_fallback_mps2: float, star
         out += f", using {fmt_num(e_cf, 1)} kJ instead of {fmt_num(e_rec, 1)} kJ ({sign}"
         out += f"{fmt_num(abs(d), 1)} kJ"
         out += f", {sign}{fmt_num(abs(d) / e_rec * 100, 0)} %)" if e_rec > 0 else ")"
-    if cf.clearance_m is not None and rec.clearance_m is not None:
-        out += f"; clearance {fmt_signed(cf.clearance_m)} against {fmt_signed(rec.clearance_m)} recorded"
     if cf.min_gap_m is not None:
         out += f"; minimum lead gap {fmt_num(cf.min_gap_m, 1)} m"
     return out + "."

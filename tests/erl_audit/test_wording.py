@@ -183,8 +183,7 @@ def test_narrative_sentences_keep_their_comparisons() -> None:
     assert wd.gated_instead(ap, 2.0, -2.5, 0) == (
         "Instead, the ERL-gated vehicle (the recorded motion until 14.3 s = revocation + t_r, "
         "then −2.5 m/s² to rest) would have come to rest 15.3 m before the stop bar (clearance "
-        "+15.3 m) without running the red, using 45.5 kJ instead of 73.3 kJ (−27.8 kJ, −38 %); "
-        "clearance +15.3 m against −104.9 m recorded."
+        "+15.3 m) without running the red, using 45.5 kJ instead of 73.3 kJ (−27.8 kJ, −38 %)."
     )
     # energies equal to the shown precision are not a difference
     same = DriveMetrics(15.3, 134.7, 20 * NS, True, 73.30000000000001, 40.0, False, None)

@@ -105,7 +105,7 @@ def test_narrative_names_cause_time_outcome_and_counterfactual(s3_html: str) -> 
     assert "would have come to rest 15.0 m before the stop bar" in narr
     assert "using 45.8 kJ instead of 61.2 kJ" in narr
     assert "(−15.4 kJ, −25 %)" in narr
-    assert "clearance +15.0 m against −112.4 m recorded" in narr
+    assert narr.count("clearance +15.0 m") == 1  # said once, where the gated drive comes to rest
     assert "until 14.3 s = revocation + t_r" in narr
 
 
@@ -346,7 +346,7 @@ def test_real_s3_sample_narrative() -> None:
     assert "max_age_gnss_s 0 (auto: 0.50 s for this log)" in _plain(page)
     assert "a missed revocation" in narr
     assert "ran the red light" in narr and rec.ran_red
-    assert f"clearance {cf.clearance_m:+.1f} m against" in narr
+    assert f"{cf.clearance_m:.1f} m before the stop bar (clearance {cf.clearance_m:+.1f} m)" in narr
     assert (
         f"using {cf.energy_traction_kj:.1f} kJ instead of {rec.energy_traction_kj:.1f} kJ" in narr
     )
