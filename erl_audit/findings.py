@@ -272,7 +272,8 @@ def _revocation_findings(
     att = _with_lead(att, log, int(tl.t_ns[i]), config)
     why = wd.attribution_sentence(att)
     tau = att.values["tau"]
-    # the Table I trigger is set only while ŝ is before the bar; with no bar, there is none
+    # "before the bar" is known only where there is a bar (with none, the Table I trigger is
+    # the first revocation, and before_stop_bar is None)
     before_bar: bool | None = ap.trigger_ns is not None if ap.stop_bar is not None else None
     active = int(tl["constraint"][i]) != CONSTRAINT_NONE
     broke = _broke(log, ap, config, ap.revocation_ns)

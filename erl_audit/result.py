@@ -220,7 +220,8 @@ class ApproachResult:
     t_end_ns: int
     tick_start: int
     tick_stop: int
-    #: Table I trigger: first recomputed revocation while ŝ is still before the bar
+    #: Table I trigger: first recomputed revocation while ŝ is still before the bar (with no
+    #: stop bar: the first recomputed revocation)
     trigger_ns: int | None
     #: first recomputed revocation anywhere in the approach (drives the counterfactual)
     revocation_ns: int | None

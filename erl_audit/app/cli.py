@@ -289,7 +289,8 @@ def table_i(rows: Sequence[LogSummary]) -> str:
         )
     lines.append("")
     lines.append(
-        "trigger: first τ < τ_safe while the belief is before the stop bar. gated: the ERL-gated "
+        "trigger: first τ < τ_safe while the belief is before the stop bar (on a log with no "
+        "stop bar, the first τ < τ_safe). gated: the ERL-gated "
         "drive ('recorded' when the vehicle was gated, else the counterfactual); recorded: what "
         "the logged drive did (clearance > 0: halted before the bar)."
     )
