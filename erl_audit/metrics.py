@@ -61,10 +61,28 @@ def own_interval(log: DriveLog, c: Computed, t0: int, t1: int) -> tuple[int, int
     return (a, b) if a <= b else (t0, t1)
 
 
-def motion(log: DriveLog, c: Computed, t0: int, t1: int) -> Motion:
+def speed_track(log: DriveLog, c: Computed) -> tuple[I64, F64, F64]:
+    """The drive's (times, speed, acceleration): the odometry's, else the belief's; one
+    for every approach of the audit (it does not depend on the approach)."""
+    odo = log.get("odometry")
+    if odo is not None:
+        t, u = odo.t_ns, odo.f("speed_mps")
+        acc = odo.get("accel_mps2")
+        a_given = None if acc is None else np.asarray(acc, dtype=np.float64)
+    else:
+        t = c.belief.t_ns
+        u = m.speed_at(log, c.belief, t)
+        a_given = None
+    a, _ = acceleration(t, u, a_given)
+    return t, u, a
+
+
+def motion(
+    log: DriveLog, c: Computed, t0: int, t1: int, track: tuple[I64, F64, F64] | None = None
+) -> Motion:
     """Positions from the first source that covers the approach's own interval: truth, then
     the best external sensor (LiDAR, GNSS), else the belief — never a stream held past its
-    end."""
+    end. ``track``: :func:`speed_track` of the log, when already computed."""
     t_pos: I64
     src: PositionSource
     name: PositionSource
@@ -82,16 +100,7 @@ def motion(log: DriveLog, c: Computed, t0: int, t1: int) -> Motion:
         t_pos = b.t_ns
         s = b.pos if b.dims == 1 else np.full(len(b.t_ns), np.nan)
         src = "belief"
-    odo = log.get("odometry")
-    if odo is not None:
-        t, u = odo.t_ns, odo.f("speed_mps")
-        acc = odo.get("accel_mps2")
-        a_given = None if acc is None else np.asarray(acc, dtype=np.float64)
-    else:
-        t = c.belief.t_ns
-        u = m.speed_at(log, c.belief, t)
-        a_given = None
-    a, _ = acceleration(t, u, a_given)
+    t, u, a = speed_track(log, c) if track is None else track
     return Motion(t_pos, s, src, t, u, a)
 
 
@@ -279,6 +288,7 @@ def approach_results(log: DriveLog, c: Computed, config: AuditConfig) -> tuple[A
     out: list[ApproachResult] = []
     n_app = len(c.approaches)
     dt = config.dt_s
+    track = speed_track(log, c) if n_app else None
     for k, app in enumerate(c.approaches):
         a, b = app.bounds
         bar = app.bar
@@ -295,7 +305,7 @@ def approach_results(log: DriveLog, c: Computed, config: AuditConfig) -> tuple[A
             trigger_ns = _first(revoke & before, t_app)
         else:
             trigger_ns = revocation_ns
-        mo = motion(log, c, t_start, t_end)
+        mo = motion(log, c, t_start, t_end, track)
         tol = round(config.revocation_tolerance_s * NS)
         rec = tl["authority_recorded"][a:b]
         has_control = bool((rec != AUTH_UNKNOWN).any())

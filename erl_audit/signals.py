@@ -90,12 +90,23 @@ class SignalView:
         return str(self.fresh_phase_at(np.array([t_ns], dtype=np.int64))[0])
 
 
-def signal_view(spat: Table | None, bar: StopBar | None, config: AuditConfig) -> SignalView:
+def signal_view(
+    spat: Table | None,
+    bar: StopBar | None,
+    config: AuditConfig,
+    group_rows: dict[int, Table] | None = None,
+) -> SignalView:
+    """The signal view of an approach to ``bar``. ``group_rows`` (group -> its SPaT rows),
+    shared by the views of one audit, holds each group's rows once however many approaches
+    audit it (views never modify their rows)."""
     choice = choose_group(spat, bar, config)
     stale = round(config.stale_after_s * NS)
     if spat is None:
         return SignalView(choice, None, np.zeros(0, dtype=np.int64), stale)
     if choice.group is None:
         return SignalView(choice, None, spat.t_ns, stale)
-    rows = spat.take(spat["signal_group"] == choice.group)
+    cache: dict[int, Table] = {} if group_rows is None else group_rows
+    rows = cache.get(choice.group)
+    if rows is None:
+        rows = cache[choice.group] = spat.take(spat["signal_group"] == choice.group)
     return SignalView(choice, rows, rows.t_ns, stale)

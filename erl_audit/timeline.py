@@ -155,8 +155,9 @@ def compute(log: DriveLog, config: AuditConfig) -> Computed:
     if pre > 0:  # the bar ahead, with its premise not before the approach starts
         bar_ahead = bars[0] if bars else bars_all[0]
         spans.insert(0, (0, pre, bar_ahead, int(ticks[pre]) if pre < n else end_ns))
+    group_rows: dict[int, Table] = {}
     for a, b, bar, from_ns in spans:
-        view = signal_view(spat, bar, config)
+        view = signal_view(spat, bar, config, group_rows)
         group = view.group
         st = m.spat_state(
             view,

@@ -245,13 +245,16 @@ def process_log(task: Any, opts: AuditOptions) -> LogSummary:
                 pass  # an audit.json of another shape: audited again
     log = open_log(path, opts.mapping, opts.route)
     result = audit(log, config)
+    del log  # the result carries what the outputs need (the evidence): the log's arrays go
     folder = write_core_outputs(result, task.staging)
-    loaded = load_result(folder)  # the reports and the live viewer render this one load
-    write_reports(loaded, folder, html=opts.html, rrd=opts.rrd)
-    if opts.connect:
-        from reports.rerun_log import stream_to
+    if opts.html or opts.rrd or opts.connect:
+        loaded = load_result(folder)  # the reports and the live viewer render this one load
+        write_reports(loaded, folder, html=opts.html, rrd=opts.rrd)
+        if opts.connect:
+            from reports.rerun_log import stream_to
 
-        stream_to(loaded, opts.connect)
+            stream_to(loaded, opts.connect)
+        del loaded
     write_job_file(
         folder,
         {

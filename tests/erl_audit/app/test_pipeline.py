@@ -13,12 +13,16 @@ from erl_audit.app.fleet import FleetTask
 from tests.conftest import SAMPLES
 
 
-@pytest.mark.parametrize("connect", [None, "rerun+http://127.0.0.1:9/proxy"])
+@pytest.mark.parametrize(
+    ("html", "connect"),
+    [(True, None), (False, "rerun+http://127.0.0.1:9/proxy"), (False, None)],
+)
 def test_the_reports_and_the_live_viewer_render_one_load_of_the_artifacts(
-    connect: str | None, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    html: bool, connect: str | None, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """``--connect`` streams the result the reports were written from: the artifacts are
-    loaded once, whether a viewer is connected or not."""
+    loaded once, whether a viewer is connected or not; a run with neither reports nor a
+    viewer does not load them at all (the core outputs alone)."""
     import reports.rerun_log
 
     loads: list[Path] = []
@@ -29,8 +33,10 @@ def test_the_reports_and_the_live_viewer_render_one_load_of_the_artifacts(
         loads.append(Path(folder))
         return real_load(folder)
 
-    def fake_write_reports(result: Any, folder: Path, **_: bool) -> None:
+    def fake_write_reports(result: Any, folder: Path, *, html: bool, rrd: bool) -> None:
         rendered.append(("reports", result))
+        if html:  # the job record lists it
+            (folder / "report.html").write_text("", encoding="utf-8")
 
     def fake_stream_to(result: Any, url: str) -> None:
         assert url == connect
@@ -41,9 +47,12 @@ def test_the_reports_and_the_live_viewer_render_one_load_of_the_artifacts(
     monkeypatch.setattr(reports.rerun_log, "stream_to", fake_stream_to)
     task = FleetTask(path=SAMPLES / "S3_eco_only.mcap", staging=tmp_path / "staging")
     opts = pipeline.AuditOptions(
-        paths=(task.path,), out=tmp_path / "out", html=False, rrd=False, connect=connect
+        paths=(task.path,), out=tmp_path / "out", html=html, rrd=False, connect=connect
     )
     pipeline.process_log(task, opts)
+    if not html and connect is None:
+        assert loads == [] and rendered == []
+        return
     (folder,) = loads  # one load, of the folder the core outputs were written to
     assert folder.parent == task.staging and (folder / "audit.json").is_file()
     want = ["reports", "viewer"] if connect else ["reports"]
