@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-__all__ = ["arrow_array"]
+__all__ = ["arrow_array", "string_runs_array"]
 
 
 def arrow_array(values: Any) -> pa.Array:
@@ -34,3 +34,23 @@ def arrow_array(values: Any) -> pa.Array:
                 pa.string(), n, [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(encoded))]
             )
     return pa.array(v)
+
+
+def string_runs_array(values: Any) -> pa.Array:
+    """The Arrow string array of ``values`` (an object or str array, each element as ``str``
+    gives it), built from its runs of equal neighbours: one string per run is encoded, the
+    rows take their run's code (a Dictionary array cast to plain strings). The same array
+    as :func:`arrow_array` of ``values.astype(str)``, without a fixed-width copy or a bytes
+    object per row: for long columns of few values (a series name, a phase)."""
+    v = np.asarray(values)
+    n = len(v)
+    if not n:
+        return arrow_array(np.zeros(0, dtype="<U1"))
+    head = np.ones(n, dtype=bool)
+    head[1:] = v[1:] != v[:-1]
+    run_values = v[head].astype(str)
+    uniq, code_of_run = np.unique(run_values, return_inverse=True)
+    codes = code_of_run.astype(np.int32)[np.cumsum(head) - 1]
+    dictionary = arrow_array(uniq)
+    indices = arrow_array(codes)
+    return pa.DictionaryArray.from_arrays(indices, dictionary).cast(pa.string())

@@ -27,7 +27,7 @@ import numpy.typing as npt
 import pyarrow as pa
 
 from erl_audit import monitor as m
-from erl_audit.arrow import arrow_array
+from erl_audit.arrow import arrow_array, string_runs_array
 from erl_audit.config import AuditConfig
 from erl_audit.model import NO_TIME, DriveLog, Plan, QualityIssue, StopBar, Table
 
@@ -141,31 +141,28 @@ def _fill(name: str, n: int) -> npt.NDArray[Any]:
 
 
 def _concat(parts: Sequence[tuple[str, Table, tuple[str, ...]]]) -> Table:
-    out: dict[str, list[npt.NDArray[Any]]] = {c: [] for c in EVIDENCE_COLUMNS}
-    for series, table, cols in parts:
-        n = len(table)
-        out["series"].append(np.full(n, series, dtype=object))
-        out["t_ns"].append(np.asarray(table.t_ns, dtype=np.int64))
-        for c in EVIDENCE_COLUMNS:
-            if c in ("series", "t_ns"):
-                continue
-            v = table.get(c) if c in cols else None
+    """The parts one below the other in the columns of :data:`EVIDENCE_COLUMNS` (a series'
+    absent columns hold their fill value): each column allocated once, at its full length,
+    and the parts written into it (no per-part fill arrays to join)."""
+    total = sum(len(table) for _, table, _ in parts)
+    out: dict[str, npt.NDArray[Any]] = {
+        c: _fill(c, total) for c in EVIDENCE_COLUMNS if c not in ("series", "t_ns")
+    }
+    series = np.full(total, "", dtype=object)
+    t_ns = np.zeros(total, dtype=np.int64)
+    a = 0
+    for name, table, cols in parts:
+        b = a + len(table)
+        series[a:b] = name
+        t_ns[a:b] = np.asarray(table.t_ns, dtype=np.int64)
+        for c in cols:
+            v = table.get(c)
             if v is None:
-                out[c].append(_fill(c, n))
-            elif c == "phase":
-                out[c].append(np.asarray(v).astype(str).astype(object))
-            elif c in ("valid", "active"):
-                out[c].append(np.asarray(v, dtype=bool))
-            elif c in _TIME or c == "signal_group":
-                out[c].append(np.asarray(v, dtype=np.int64))
-            else:
-                out[c].append(np.asarray(v, dtype=np.float64))
-    return Table(
-        {
-            c: (np.concatenate(v) if v else _fill(c, 0).astype(object if c == "series" else None))
-            for c, v in out.items()
-        }
-    )
+                continue
+            col = out[c]
+            col[a:b] = np.asarray(v).astype(str) if c == "phase" else np.asarray(v, col.dtype)
+        a = b
+    return Table({"series": series, "t_ns": t_ns, **out})
 
 
 def build_evidence(
@@ -290,7 +287,7 @@ def evidence_table(ev: Evidence) -> pa.Table:
     cols = {}
     for name in EVIDENCE_COLUMNS:
         v = ev.samples[name]
-        cols[name] = arrow_array(np.asarray(v).astype(str) if name in ("series", "phase") else v)
+        cols[name] = string_runs_array(v) if name in ("series", "phase") else arrow_array(v)
     meta = {
         b"erl_audit.schema_version": EVIDENCE_SCHEMA_VERSION.encode(),
         b"log_id": ev.log_id.encode(),
