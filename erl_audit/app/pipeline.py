@@ -195,6 +195,18 @@ def staged_summary(task: Any, opts: AuditOptions) -> LogSummary | None:
     return None
 
 
+def use_system_arrow_pool() -> None:
+    """Arrow's allocations through the C library's allocator: the default (mimalloc) keeps
+    the segments it freed mapped, so writing the artifacts left ~60 MB more resident at the
+    peak of a 1-hour audit (foreign log: 353 -> 293 MB) for the same CPU. Process-wide,
+    idempotent; the outputs are the same bytes."""
+    import pyarrow as pa
+
+    pool = pa.system_memory_pool()
+    if pa.default_memory_pool().backend_name != pool.backend_name:
+        pa.set_memory_pool(pool)
+
+
 def process_log(task: Any, opts: AuditOptions) -> LogSummary:
     """Read, audit and write every output of one log (the unit of work of a fleet run).
 
@@ -213,6 +225,7 @@ def process_log(task: Any, opts: AuditOptions) -> LogSummary:
     from erl_audit.summary import config_sha256, summarize_audit
 
     t0 = time.perf_counter()
+    use_system_arrow_pool()
     path = Path(task.path)
     config = load_config(opts.config_path)
     cfg_dict: dict[str, Any] = json.loads(json.dumps(config.to_dict()))

@@ -71,6 +71,34 @@ def test_two_stop_bars_give_two_approaches_and_the_latch_resets() -> None:
     assert auth[a1.tick_stop - 1] == 0 and auth[a2.tick_start] == 1
 
 
+def test_the_drive_speed_is_fitted_once_for_every_approach(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The odometry's acceleration (a least-squares fit of the whole drive) does not depend
+    on the approach: two approaches, one fit, and both see the same values."""
+    from erl_audit import metrics
+    from erl_audit.energy import acceleration as real
+
+    calls: list[int] = []
+
+    def counting(*args: object, **kw: object) -> object:
+        calls.append(1)
+        return real(*args, **kw)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(metrics, "acceleration", counting)
+    t = times(60, 50.0)
+    log = DriveLog(
+        {
+            "odometry": {"t_ns": t, "speed_mps": 10.0 + 0.5 * np.sin(secs(t))},
+            "belief": {"t_ns": t, "s_m": 10.0 * secs(t)},
+            "lidar": {"t_ns": times(60, 10.0), "s_m": 10.0 * secs(times(60, 10.0))},
+        },
+        LogMeta("two", route=Route((StopBar(600.0, 2), StopBar(150.0, 1)))),
+    )
+    res = audit(log, CFG)
+    assert len(res.approaches) == 2 and len(calls) == 1
+
+
 def test_dead_reckoned_belief_anchors_on_first_fix() -> None:
     # no belief channel: s = s0 + ∫u dt, s0 = first LiDAR fix (20 m)
     log = make_log(speed=5.0, lidar=lambda x: 20.0 + 5.0 * x)

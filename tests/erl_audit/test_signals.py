@@ -69,3 +69,18 @@ def test_unresolved_group_has_no_phase_but_its_stream_ages() -> None:
     assert v.group is None and v.rows is None
     assert v.phase_at(np.array([T0 + 2 * NS])).tolist() == ["unknown"]
     assert v.stream_t_ns.tolist() == [T0, T0 + NS]
+
+
+def test_views_of_one_group_share_its_rows() -> None:
+    """Approaches auditing the same group share one copy of its rows (the table is taken
+    once per audit); another group gets its own, and the rows are that group's only."""
+    spat = _spat([1, 2, 1, 2], ["red", "green", "green", "red"], [0.0, 1.0, 2.0, 3.0])
+    shared: dict[int, Table] = {}
+    a = signal_view(spat, StopBar(100.0, 1, 1, "a"), CFG, shared)
+    b = signal_view(spat, StopBar(300.0, 1, 1, "b"), CFG, shared)
+    c = signal_view(spat, StopBar(500.0, 2, 1, "c"), CFG, shared)
+    assert a.rows is b.rows and a.rows is not c.rows
+    assert a.rows is not None and c.rows is not None
+    assert a.rows["phase"].tolist() == ["red", "green"]
+    assert c.rows["phase"].tolist() == ["green", "red"]
+    assert sorted(shared) == [1, 2]
