@@ -290,6 +290,11 @@ def _nearest_on(sg: _Segments, grid: _Grid, p: F64) -> tuple[npt.NDArray[np.intp
     return j, has & inside & (np.sqrt(best2) + grid.h / 2 + slack < grid.g)
 
 
+#: points per block of the grid search: ~20 candidate pairs each, ten float arrays of them
+#: live at once (~27 MB at 16,384; 65,536 lifted a 1-hour audit's peak by ~80 MB)
+_BLOCK = 16_384
+
+
 def _nearest(sg: _Segments, pts: F64, dense: _Dense | None) -> npt.NDArray[np.intp]:
     """The same segment as the brute-force argmin over all segments (lowest index among
     exact ties): exact distances to the segments of the grid cells around each point, on
@@ -305,10 +310,10 @@ def _nearest(sg: _Segments, pts: F64, dense: _Dense | None) -> npt.NDArray[np.in
             break
         grid = _Grid(sg, dense, g)
         done = np.zeros(len(todo), dtype=bool)
-        for i in range(0, len(todo), 65_536):  # bounded memory
-            j, ok = _nearest_on(sg, grid, pts[todo[i : i + 65_536]])
-            out[todo[i : i + 65_536][ok]] = j[ok]
-            done[i : i + 65_536] = ok
+        for i in range(0, len(todo), _BLOCK):  # bounded memory
+            j, ok = _nearest_on(sg, grid, pts[todo[i : i + _BLOCK]])
+            out[todo[i : i + _BLOCK][ok]] = j[ok]
+            done[i : i + _BLOCK] = ok
         todo = todo[~done]
         g *= 4.0
     if len(todo):
