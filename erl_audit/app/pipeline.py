@@ -207,6 +207,23 @@ def use_system_arrow_pool() -> None:
         pa.set_memory_pool(pool)
 
 
+def release_freed_memory() -> None:
+    """Return the C heap's free pages to the system (glibc ``malloc_trim``; a no-op
+    elsewhere). The log's arrays and the audit's temporaries, once freed, stay resident
+    in the heap's holes, and the artifacts' writers allocate beside them: ~70 MB of a
+    1-hour audit's peak. Costs milliseconds; changes no output."""
+    import ctypes
+    import ctypes.util
+
+    name = ctypes.util.find_library("c")
+    try:
+        trim = ctypes.CDLL(name).malloc_trim if name else None
+    except (OSError, AttributeError):
+        trim = None
+    if trim is not None:
+        trim(0)
+
+
 def process_log(task: Any, opts: AuditOptions) -> LogSummary:
     """Read, audit and write every output of one log (the unit of work of a fleet run).
 
@@ -259,6 +276,7 @@ def process_log(task: Any, opts: AuditOptions) -> LogSummary:
     log = open_log(path, opts.mapping, opts.route)
     result = audit(log, config)
     del log  # the result carries what the outputs need (the evidence): the log's arrays go
+    release_freed_memory()
     folder = write_core_outputs(result, task.staging)
     if opts.html or opts.rrd or opts.connect:
         loaded = load_result(folder)  # the reports and the live viewer render this one load
