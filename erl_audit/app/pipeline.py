@@ -213,15 +213,12 @@ def release_freed_memory() -> None:
     in the heap's holes, and the artifacts' writers allocate beside them: ~70 MB of a
     1-hour audit's peak. Costs milliseconds; changes no output."""
     import ctypes
-    import ctypes.util
 
-    name = ctypes.util.find_library("c")
-    try:
-        trim = ctypes.CDLL(name).malloc_trim if name else None
-    except (OSError, AttributeError):
-        trim = None
-    if trim is not None:
-        trim(0)
+    try:  # the process's own symbols: glibc's malloc_trim where the C library is glibc
+        trim = ctypes.CDLL(None).malloc_trim
+    except (OSError, AttributeError, TypeError):
+        return
+    trim(0)
 
 
 def process_log(task: Any, opts: AuditOptions) -> LogSummary:
