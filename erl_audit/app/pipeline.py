@@ -195,6 +195,32 @@ def staged_summary(task: Any, opts: AuditOptions) -> LogSummary | None:
     return None
 
 
+def use_system_arrow_pool() -> None:
+    """Arrow's allocations through the C library's allocator: the default (mimalloc) keeps
+    the segments it freed mapped, so writing the artifacts left ~60 MB more resident at the
+    peak of a 1-hour audit (foreign log: 353 -> 293 MB) for the same CPU. Process-wide,
+    idempotent; the outputs are the same bytes."""
+    import pyarrow as pa
+
+    pool = pa.system_memory_pool()
+    if pa.default_memory_pool().backend_name != pool.backend_name:
+        pa.set_memory_pool(pool)
+
+
+def release_freed_memory() -> None:
+    """Return the C heap's free pages to the system (glibc ``malloc_trim``; a no-op
+    elsewhere). The log's arrays and the audit's temporaries, once freed, stay resident
+    in the heap's holes, and the artifacts' writers allocate beside them: ~70 MB of a
+    1-hour audit's peak. Costs milliseconds; changes no output."""
+    import ctypes
+
+    try:  # the process's own symbols: glibc's malloc_trim where the C library is glibc
+        trim = ctypes.CDLL(None).malloc_trim
+    except (OSError, AttributeError, TypeError):
+        return
+    trim(0)
+
+
 def process_log(task: Any, opts: AuditOptions) -> LogSummary:
     """Read, audit and write every output of one log (the unit of work of a fleet run).
 
@@ -213,6 +239,7 @@ def process_log(task: Any, opts: AuditOptions) -> LogSummary:
     from erl_audit.summary import config_sha256, summarize_audit
 
     t0 = time.perf_counter()
+    use_system_arrow_pool()
     path = Path(task.path)
     config = load_config(opts.config_path)
     cfg_dict: dict[str, Any] = json.loads(json.dumps(config.to_dict()))
@@ -245,13 +272,17 @@ def process_log(task: Any, opts: AuditOptions) -> LogSummary:
                 pass  # an audit.json of another shape: audited again
     log = open_log(path, opts.mapping, opts.route)
     result = audit(log, config)
+    del log  # the result carries what the outputs need (the evidence): the log's arrays go
+    release_freed_memory()
     folder = write_core_outputs(result, task.staging)
-    loaded = load_result(folder)  # the reports and the live viewer render this one load
-    write_reports(loaded, folder, html=opts.html, rrd=opts.rrd)
-    if opts.connect:
-        from reports.rerun_log import stream_to
+    if opts.html or opts.rrd or opts.connect:
+        loaded = load_result(folder)  # the reports and the live viewer render this one load
+        write_reports(loaded, folder, html=opts.html, rrd=opts.rrd)
+        if opts.connect:
+            from reports.rerun_log import stream_to
 
-        stream_to(loaded, opts.connect)
+            stream_to(loaded, opts.connect)
+        del loaded
     write_job_file(
         folder,
         {
