@@ -65,6 +65,7 @@ ode_like = st.recursive(
 )
 
 
+@pytest.mark.slow  # fuzz: hundreds of hypothesis cases (the full suite runs them)
 @FAST
 @given(st.lists(ode_like, min_size=1, max_size=4), st.integers(-(2**62), 2**62))
 def test_ode_decoder(msgs: list[Any], t0: int) -> None:
@@ -90,6 +91,7 @@ def _as_engine(fn: Any, payloads: list[bytes]) -> int:
         return rows
 
 
+@pytest.mark.slow  # fuzz: hundreds of hypothesis cases (the full suite runs them)
 @FAST
 @given(st.lists(st.binary(max_size=60) | json_values.map(_dumps), min_size=1, max_size=4))
 def test_json_channel_decoders(payloads: list[bytes]) -> None:
@@ -102,6 +104,7 @@ def test_json_channel_decoders(payloads: list[bytes]) -> None:
         assert _as_engine(fn, payloads) >= 0
 
 
+@pytest.mark.slow  # fuzz: hundreds of hypothesis cases (the full suite runs them)
 @FAST
 @given(st.lists(st.binary(max_size=200), min_size=1, max_size=5))
 def test_cdr_decoders_never_raise(payloads: list[bytes]) -> None:
@@ -121,6 +124,7 @@ def test_cdr_decoders_never_raise(payloads: list[bytes]) -> None:
 cells = st.text(alphabet='0123456789.-+eE:TZ ,"abc\n', max_size=14)
 
 
+@pytest.mark.slow  # fuzz: hundreds of hypothesis cases (the full suite runs them)
 @settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     st.lists(st.lists(cells, min_size=3, max_size=3), max_size=6),
@@ -140,6 +144,7 @@ def test_foreign_csv(rows: list[list[str]], fmt: str | None, units: dict[str, st
             foreign_csv.read_foreign_csv(f, mapping=lm)
 
 
+@pytest.mark.slow  # fuzz: hundreds of hypothesis cases (the full suite runs them)
 @settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     st.lists(st.binary(max_size=80) | ode_like.map(lambda m: b"SPAT,12," + _dumps(m)), max_size=5)
@@ -152,6 +157,7 @@ def test_spat_file(lines: list[bytes]) -> None:
             ode_spat.read_spat_file(f, start_ns=10**18)
 
 
+@pytest.mark.slow  # fuzz: hundreds of hypothesis cases (the full suite runs them)
 @settings(max_examples=300, deadline=None)
 @given(st.dictionaries(st.sampled_from(["log", "channels", "x"]), json_values, max_size=3))
 def test_mapping_documents(doc: dict[str, Any]) -> None:

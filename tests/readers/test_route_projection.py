@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -108,6 +109,7 @@ def test_same_as_brute_force_on_random_curvy_routes(
     _assert_same(pts, line)
 
 
+@pytest.mark.slow  # the brute-force reference is O(N·M) on 10,000 vertices
 def test_same_as_brute_force_on_a_10000_vertex_route() -> None:
     line = curvy_route(3, 9_999, 5.0, 0.03)
     assert not _crosses(line)
