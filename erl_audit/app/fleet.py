@@ -286,6 +286,9 @@ def run_fleet(
     processing time first: the workers end within a short job of each other)."""
     from tqdm import tqdm
 
+    # no monitor thread: a bar redraws on every finished log anyway, and a running thread
+    # would keep the one-log pipeline from forking its .rrd writer (pipeline.write_reports)
+    tqdm.monitor_interval = 0
     st = stats if stats is not None else FleetStats()
     results: list[S | None] = [None] * len(items)
     order = list(range(len(items)))

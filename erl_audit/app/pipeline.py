@@ -165,15 +165,71 @@ def _current_audit(
 def write_reports(result: Any, folder: Path, *, html: bool = True, rrd: bool = True) -> None:
     """Write ``report.html`` and ``audit.rrd`` of an audit loaded from its artifacts
     (:func:`erl_audit.artifacts.load_result`) into ``folder``: the audit and
-    ``erl-audit report`` call this with the same input, so their files are the same."""
-    if html:
-        from reports.html import write_report
+    ``erl-audit report`` call this with the same input, so their files are the same.
 
-        write_report(result, folder / "report.html")
+    With both to write, a process that has started no thread and not imported rerun (a
+    single-log run; fleet workers have rerun preloaded) writes the .rrd in a forked child
+    while it renders the HTML: the two are independent and each ~1 s on a 1-hour log, so a
+    second core halves the reports' wall time. The child's file is the one an in-process
+    write gives (test); if the child fails, the .rrd is written again here, so an error
+    surfaces as it would without the fork."""
+    child = _fork_rrd_writer(result, folder) if html and rrd else None
+    try:
+        if html:
+            from reports.html import write_report
+
+            write_report(result, folder / "report.html")
+    except BaseException:
+        if child is not None:
+            _reap(child, kill=True)
+        raise
+    if child is not None and _reap(child):
+        return
     if rrd:
         from reports.rerun_log import write_rrd
 
         write_rrd(result, folder / "audit.rrd")
+
+
+def _fork_rrd_writer(result: Any, folder: Path) -> int | None:
+    """The pid of a forked child writing ``folder/audit.rrd``, or None where a fork is not
+    safe or not possible (no os.fork, another thread running, rerun's threads started)."""
+    import os
+    import sys
+    import threading
+
+    if not hasattr(os, "fork") or threading.active_count() > 1 or "rerun" in sys.modules:
+        return None
+    import gc
+
+    gc.freeze()  # the child's collections leave the shared pages alone
+    try:
+        pid = os.fork()
+    finally:
+        gc.unfreeze()
+    if pid != 0:
+        return pid
+    code = 1
+    try:
+        from reports.rerun_log import write_rrd
+
+        write_rrd(result, folder / "audit.rrd")
+        code = 0
+    except BaseException:  # reported by the parent's own write
+        pass
+    finally:
+        os._exit(code)
+
+
+def _reap(pid: int, *, kill: bool = False) -> bool:
+    """Wait for the .rrd child (killed first when ``kill``); whether it wrote its file."""
+    import os
+    import signal
+
+    if kill:
+        os.kill(pid, signal.SIGKILL)
+    _, status = os.waitpid(pid, 0)
+    return os.waitstatus_to_exitcode(status) == 0
 
 
 def staged_summary(task: Any, opts: AuditOptions) -> LogSummary | None:

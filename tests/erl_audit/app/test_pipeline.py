@@ -58,3 +58,74 @@ def test_the_reports_and_the_live_viewer_render_one_load_of_the_artifacts(
     want = ["reports", "viewer"] if connect else ["reports"]
     assert [who for who, _ in rendered] == want
     assert all(result is rendered[0][1] for _, result in rendered)
+
+
+_WRITE = """
+import os, sys
+from pathlib import Path
+from erl_audit import artifacts
+from erl_audit.app import pipeline
+mode, src, dst = sys.argv[1:4]
+if mode == "in-process":
+    import rerun  # rerun's threads started: no fork, both written here
+if mode == "child-fails":  # a stand-in writer (rerun not imported) that fails in the child
+    import importlib, types
+    parent = os.getpid()
+    def flaky(result, path):
+        if os.getpid() != parent:
+            raise RuntimeError("the forked writer fails")
+        del sys.modules["reports.rerun_log"]
+        importlib.import_module("reports.rerun_log").write_rrd(result, path)
+    sys.modules["reports.rerun_log"] = types.SimpleNamespace(write_rrd=flaky)
+forked = []
+real_fork = pipeline._fork_rrd_writer
+pipeline._fork_rrd_writer = lambda r, f: forked.append(real_fork(r, f)) or forked[-1]
+pipeline.write_reports(artifacts.load_result(src), Path(dst))
+print("forked" if forked and forked[0] is not None else "not forked")
+"""
+
+
+@pytest.mark.slow  # three fresh interpreters
+def test_the_forked_rrd_writer_writes_what_an_in_process_one_does(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    from erl_audit.app.cli import main
+    from tests.erl_audit.app.test_executors import _rrd_content
+
+    out = tmp_path / "core"
+    assert (
+        main(
+            [
+                "audit",
+                str(SAMPLES / "S3_eco_only.mcap"),
+                "-o",
+                str(out),
+                "--no-html",
+                "--no-rrd",
+                "--fail-on",
+                "never",
+                "-q",
+            ]
+        )
+        == 0
+    )
+    (src,) = (p.parent for p in out.glob("*/audit.json"))
+    said = {}
+    for mode in ("fork", "in-process", "child-fails"):
+        dst = tmp_path / mode
+        dst.mkdir()
+        run = subprocess.run(
+            [sys.executable, "-c", _WRITE, mode, str(src), str(dst)],
+            capture_output=True,
+            text=True,
+            check=True,
+            cwd=Path(__file__).parents[3],
+        )
+        said[mode] = run.stdout.strip()
+    assert said == {"fork": "forked", "in-process": "not forked", "child-fails": "forked"}
+    want = _rrd_content(tmp_path / "in-process" / "audit.rrd")
+    html = (tmp_path / "in-process" / "report.html").read_bytes()
+    for mode in ("fork", "child-fails"):  # the child's file, or the parent's second write
+        assert _rrd_content(tmp_path / mode / "audit.rrd") == want
+        assert (tmp_path / mode / "report.html").read_bytes() == html
