@@ -89,6 +89,11 @@ def main(args: argparse.Namespace) -> int:
     import generate
     from run import audit_json_hash
 
+    # generate (or reuse) the logs in a child process: generating here would grow this
+    # process to GBs, and Linux children inherit their parent's peak RSS (ru_maxrss) at
+    # fork, which made every timed child report this process's peak
+    gen = [sys.executable, str(HERE / "generate.py"), "--data", str(args.data), "--no-heavy"]
+    subprocess.run([*gen, *(["--small"] if args.small else [])], check=True)
     ds = generate.ensure(args.data, small=args.small, heavy=False, foreign=True)
     log = ds.foreign
     assert log is not None
