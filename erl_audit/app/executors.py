@@ -9,6 +9,7 @@ They share one code path, :func:`erl_audit.app.fleet.run_fleet`; only ``submit``
 
 from __future__ import annotations
 
+import contextlib
 import os
 import traceback
 from collections.abc import Callable, Iterator, Sequence
@@ -105,22 +106,45 @@ PRELOAD: tuple[str, ...] = (
 _THREADED: tuple[str, ...] = ("rerun", "distributed", "tornado")
 
 
-def start_method() -> str | None:
-    """How :class:`LocalExecutor` starts its workers: ``fork`` where it is safe (Linux, the
-    driver runs no thread of its own and imported no module that starts some), so a worker
-    costs a fork and shares the driver's imports; else ``forkserver`` (a clean process per
-    worker even when the caller runs threads); else the platform's default."""
-    import multiprocessing
+def fork_is_safe() -> bool:
+    """Whether this process may fork without exec: Linux, and it runs no thread of its own
+    and imported no module that starts some (:data:`_THREADED`). The one rule for the
+    fleet's workers (:func:`start_method`) and the one-log .rrd writer
+    (:func:`erl_audit.app.pipeline.write_reports`)."""
     import sys
     import threading
 
-    methods = multiprocessing.get_all_start_methods()
-    if (
+    return (
         sys.platform.startswith("linux")
-        and "fork" in methods
+        and hasattr(os, "fork")
         and threading.active_count() == 1
         and not any(m in sys.modules for m in _THREADED)
-    ):
+    )
+
+
+@contextlib.contextmanager
+def frozen_heap() -> Iterator[None]:
+    """The garbage collector's objects frozen while a fork happens inside: a forked child's
+    collections then neither walk the parent's heap nor write to its pages (which would copy
+    them, child by child)."""
+    import gc
+
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
+
+
+def start_method() -> str | None:
+    """How :class:`LocalExecutor` starts its workers: ``fork`` where it is safe
+    (:func:`fork_is_safe`), so a worker costs a fork and shares the driver's imports; else
+    ``forkserver`` (a clean process per worker even when the caller runs threads); else the
+    platform's default."""
+    import multiprocessing
+
+    methods = multiprocessing.get_all_start_methods()
+    if "fork" in methods and fork_is_safe():
         return "fork"
     return "forkserver" if "forkserver" in methods else None
 
@@ -220,18 +244,10 @@ class LocalExecutor:
             initargs=(os.getpid(),),
         )
         # start the workers now (the forkserver's preload overlaps the driver's own work;
-        # a fork happens before the driver starts any thread of its own). Forked, the
-        # workers share the driver's heap: frozen, so that their garbage collections
-        # neither walk it nor write to its pages (which would copy them, worker by worker)
-        import gc
-
-        if method == "fork":
-            gc.freeze()
-        try:
+        # a fork happens before the driver starts any thread of its own), forked from a
+        # frozen heap
+        with frozen_heap() if method == "fork" else contextlib.nullcontext():
             self._pool.submit(int)
-        finally:
-            if method == "fork":
-                gc.unfreeze()
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Handle:
         return self._pool.submit(fn, *args)

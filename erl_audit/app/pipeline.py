@@ -193,20 +193,16 @@ def write_reports(result: Any, folder: Path, *, html: bool = True, rrd: bool = T
 
 def _fork_rrd_writer(result: Any, folder: Path) -> int | None:
     """The pid of a forked child writing ``folder/audit.rrd``, or None where a fork is not
-    safe or not possible (no os.fork, another thread running, rerun's threads started)."""
+    safe (:func:`~erl_audit.app.executors.fork_is_safe`: the fleet workers' rule; rerun's
+    threads, once imported, rule it out)."""
     import os
-    import sys
-    import threading
 
-    if not hasattr(os, "fork") or threading.active_count() > 1 or "rerun" in sys.modules:
+    from erl_audit.app.executors import fork_is_safe, frozen_heap
+
+    if not fork_is_safe():
         return None
-    import gc
-
-    gc.freeze()  # the child's collections leave the shared pages alone
-    try:
+    with frozen_heap():
         pid = os.fork()
-    finally:
-        gc.unfreeze()
     if pid != 0:
         return pid
     code = 1
