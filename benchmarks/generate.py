@@ -329,6 +329,40 @@ def _stamp(t: int) -> dict[str, int]:
     return {"sec": t // NS, "nanosec": t % NS}
 
 
+def _odometry_msg(t_ns: int, x: float, u: float, cov36: list[float]) -> dict[str, Any]:
+    """A nav_msgs/Odometry of the 1-D drive (position x, forward speed u), as both ROS 2
+    logs publish it."""
+    return {
+        "header": {"stamp": _stamp(t_ns), "frame_id": "odom"},
+        "child_frame_id": "base_link",
+        "pose": {"pose": {"position": {"x": x, "y": 0.0, "z": 0.0}}, "covariance": cov36},
+        "twist": {
+            "twist": {
+                "linear": {"x": u, "y": 0.0, "z": 0.0},
+                "angular": {"x": 0.0, "y": 0.0, "z": 0.0},
+            },
+            "covariance": cov36,
+        },
+    }
+
+
+def _navsatfix_msg(
+    t_ns: int, valid: bool, lat: float, lon: float, alt: float, h_acc_m: float
+) -> dict[str, Any]:
+    """A sensor_msgs/NavSatFix (no fix when not ``valid``; covariance from the horizontal
+    accuracy, vertical twice as wide), as both ROS 2 logs publish it."""
+    var = h_acc_m**2
+    return {
+        "header": {"stamp": _stamp(t_ns), "frame_id": "gnss"},
+        "status": {"status": 0 if valid else -1, "service": 1},
+        "latitude": lat,
+        "longitude": lon,
+        "altitude": alt,
+        "position_covariance": [var, 0.0, 0.0, 0.0, var, 0.0, 0.0, 0.0, 4 * var],
+        "position_covariance_type": 2,
+    }
+
+
 def write_ros2(log: DriveLog, path: Path) -> Path:
     """The drive as ROS 2 CDR (sensors) + native JSON (belief, SPaT, lead, control)."""
     import pymap3d
@@ -384,33 +418,10 @@ def write_ros2(log: DriveLog, path: Path) -> Path:
         add = raw.add_message
         for t, k, r in rows:
             if k == 0:
-                msg: dict[str, Any] = {
-                    "header": {"stamp": _stamp(otl[r]), "frame_id": "odom"},
-                    "child_frame_id": "base_link",
-                    "pose": {
-                        "pose": {"position": {"x": ox[r], "y": 0.0, "z": 0.0}},
-                        "covariance": cov36,
-                    },
-                    "twist": {
-                        "twist": {
-                            "linear": {"x": ou[r], "y": 0.0, "z": 0.0},
-                            "angular": {"x": 0.0, "y": 0.0, "z": 0.0},
-                        },
-                        "covariance": cov36,
-                    },
-                }
+                msg: dict[str, Any] = _odometry_msg(otl[r], ox[r], ou[r], cov36)
                 write("/odom", schemas["nav_msgs/msg/Odometry"], msg, log_time=t, sequence=r)
             elif k == 1:
-                var = hacc[r] ** 2
-                msg = {
-                    "header": {"stamp": _stamp(t), "frame_id": "gnss"},
-                    "status": {"status": 0 if gval[r] else -1, "service": 1},
-                    "latitude": glat[r],
-                    "longitude": glon[r],
-                    "altitude": h0,
-                    "position_covariance": [var, 0.0, 0.0, 0.0, var, 0.0, 0.0, 0.0, 4 * var],
-                    "position_covariance_type": 2,
-                }
+                msg = _navsatfix_msg(t, gval[r], glat[r], glon[r], h0, hacc[r])
                 write(
                     "/gnss/fix", schemas["sensor_msgs/msg/NavSatFix"], msg, log_time=t, sequence=r
                 )
@@ -686,33 +697,10 @@ def write_foreign(log: DriveLog, path: Path, n_vertices: int = FOREIGN_VERTICES)
         dumps = json.dumps
         for t, k, r in keys:
             if k == 0:
-                msg: dict[str, Any] = {
-                    "header": {"stamp": _stamp(otl[r]), "frame_id": "odom"},
-                    "child_frame_id": "base_link",
-                    "pose": {
-                        "pose": {"position": {"x": ox[r], "y": 0.0, "z": 0.0}},
-                        "covariance": cov36,
-                    },
-                    "twist": {
-                        "twist": {
-                            "linear": {"x": ou[r], "y": 0.0, "z": 0.0},
-                            "angular": {"x": 0.0, "y": 0.0, "z": 0.0},
-                        },
-                        "covariance": cov36,
-                    },
-                }
+                msg: dict[str, Any] = _odometry_msg(otl[r], ox[r], ou[r], cov36)
                 write("/odom", schemas["nav_msgs/msg/Odometry"], msg, log_time=t, sequence=r)
             elif k == 1:
-                var = hacc[r] ** 2
-                msg = {
-                    "header": {"stamp": _stamp(t), "frame_id": "gnss"},
-                    "status": {"status": 0 if gval[r] else -1, "service": 1},
-                    "latitude": glat[r],
-                    "longitude": glon[r],
-                    "altitude": h0,
-                    "position_covariance": [var, 0.0, 0.0, 0.0, var, 0.0, 0.0, 0.0, 4 * var],
-                    "position_covariance_type": 2,
-                }
+                msg = _navsatfix_msg(t, gval[r], glat[r], glon[r], h0, hacc[r])
                 write(
                     "/gnss/fix", schemas["sensor_msgs/msg/NavSatFix"], msg, log_time=t, sequence=r
                 )
