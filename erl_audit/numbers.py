@@ -113,6 +113,34 @@ def fmt_positive(value: float, digits: int = 1) -> str:
     return fmt_num(value, digits, [0.0])
 
 
+def fmt_value(v: object) -> str:
+    """An evidence value for a person: a number to three significant digits and at least one
+    decimal (so −104.9 stays −104.9, as the sentences show it; never in exponent form), a flag
+    as yes/no, a missing value as n/a, anything else as it is."""
+    if v is None:
+        return "n/a"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if not isinstance(v, int | float):
+        return str(v)
+    if isinstance(v, int):
+        return _minus(str(v))
+    if not math.isfinite(v) or v == 0:
+        return fmt_num(v, 0)
+    d = min(max(2 - math.floor(math.log10(abs(v))), 1), MAX_DECIMALS)
+    return _minus(_trim(_round(v, d)))
+
+
+def fmt_exact(v: object) -> str:
+    """A configuration or manifest value as it is (a float in its shortest exact decimal
+    form, never rounded: the manifest is for reproducing the audit)."""
+    if isinstance(v, bool) or not isinstance(v, float):
+        return str(v)
+    if not math.isfinite(v):
+        return fmt_num(v)
+    return _minus(_trim(f"{Decimal(repr(v)):f}"))
+
+
 def count_words(n: int, word: str, many: str | None = None) -> str:
     """ "1 tick", "16 ticks", "1 stretch", "3 stretches": a count with its noun in number."""
     if n == 1:

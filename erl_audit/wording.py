@@ -20,18 +20,13 @@ from __future__ import annotations
 import datetime as dt
 import math
 from collections.abc import Mapping, Sequence
-from decimal import Decimal
 from typing import Any
 
 from erl_audit.numbers import (  # the formatter, re-exported: callers word through here
     MAX_DECIMALS as MAX_DECIMALS,
 )
-from erl_audit.numbers import (
-    _minus,
-    _round,
-    _trim,
-)
 from erl_audit.numbers import count_words as count_words
+from erl_audit.numbers import fmt_exact as fmt_exact
 from erl_audit.numbers import fmt_m as fmt_m
 from erl_audit.numbers import fmt_num as fmt_num
 from erl_audit.numbers import fmt_pair as fmt_pair
@@ -39,6 +34,7 @@ from erl_audit.numbers import fmt_pct as fmt_pct
 from erl_audit.numbers import fmt_positive as fmt_positive
 from erl_audit.numbers import fmt_signed as fmt_signed
 from erl_audit.numbers import fmt_threshold as fmt_threshold
+from erl_audit.numbers import fmt_value as fmt_value
 from erl_audit.plausibility import boot_clock
 from erl_audit.result import (
     ApproachResult,
@@ -84,34 +80,6 @@ def _wall(t_ns: int, after: str = "") -> str:
     """ " (2024-06-01 12:00:12.300 UTC)" beside a log time; nothing on a boot clock (the log
     time already says it all)."""
     return "" if boot_clock(t_ns) else f" ({fmt_utc(t_ns)}{after})"
-
-
-def fmt_value(v: object) -> str:
-    """An evidence value for a person: a number to three significant digits and at least one
-    decimal (so −104.9 stays −104.9, as the sentences show it; never in exponent form), a flag
-    as yes/no, a missing value as n/a, anything else as it is."""
-    if v is None:
-        return "n/a"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if not isinstance(v, int | float):
-        return str(v)
-    if isinstance(v, int):
-        return _minus(str(v))
-    if not math.isfinite(v) or v == 0:
-        return fmt_num(v, 0)
-    d = min(max(2 - math.floor(math.log10(abs(v))), 1), MAX_DECIMALS)
-    return _minus(_trim(_round(v, d)))
-
-
-def fmt_exact(v: object) -> str:
-    """A configuration or manifest value as it is (a float in its shortest exact decimal
-    form, never rounded: the manifest is for reproducing the audit)."""
-    if isinstance(v, bool) or not isinstance(v, float):
-        return str(v)
-    if not math.isfinite(v):
-        return fmt_num(v)
-    return _minus(_trim(f"{Decimal(repr(v)):f}"))
 
 
 # --------------------------------------------------------------------------- labels

@@ -88,3 +88,18 @@ def test_counts_carry_their_noun_in_number() -> None:
     assert wd.count_words(0, "tick") == "0 ticks"
     assert wd.count_words(1, "stretch", "stretches") == "1 stretch"
     assert wd.count_words(3, "stretch", "stretches") == "3 stretches"
+
+
+def test_evidence_and_manifest_values() -> None:
+    # evidence: three significant digits, at least one decimal (the sentence says −104.9 m)
+    assert wd.fmt_value(-104.9) == "−104.9"
+    assert wd.fmt_value(0.79850769) == "0.799"
+    assert wd.fmt_value(12.0) == "12"
+    assert wd.fmt_value(1.5e-5) == "0.000015"
+    assert wd.fmt_value(7) == "7" and wd.fmt_value(True) == "yes" and wd.fmt_value(False) == "no"
+    assert wd.fmt_value(None) == "n/a"  # a missing value, never Python's None
+    # manifest and configuration: exact, never rounded, never in exponent form
+    assert wd.fmt_exact(1e-5) == "0.00001"
+    assert wd.fmt_exact(0.1) == "0.1"
+    assert wd.fmt_exact(-2.5) == "−2.5"
+    assert wd.fmt_exact(1800.0) == "1800"

@@ -233,21 +233,6 @@ def test_the_finding_and_the_narrative_state_one_fact_alike() -> None:
     assert "0.420" not in head
 
 
-def test_evidence_and_manifest_values() -> None:
-    # evidence: three significant digits, at least one decimal (the sentence says −104.9 m)
-    assert wd.fmt_value(-104.9) == "−104.9"
-    assert wd.fmt_value(0.79850769) == "0.799"
-    assert wd.fmt_value(12.0) == "12"
-    assert wd.fmt_value(1.5e-5) == "0.000015"
-    assert wd.fmt_value(7) == "7" and wd.fmt_value(True) == "yes" and wd.fmt_value(False) == "no"
-    assert wd.fmt_value(None) == "n/a"  # a missing value, never Python's None
-    # manifest and configuration: exact, never rounded, never in exponent form
-    assert wd.fmt_exact(1e-5) == "0.00001"
-    assert wd.fmt_exact(0.1) == "0.1"
-    assert wd.fmt_exact(-2.5) == "−2.5"
-    assert wd.fmt_exact(1800.0) == "1800"
-
-
 def test_data_quality_sentences_name_their_channel_first() -> None:
     assert wd.gap_quality_sentence("gnss", 3, 0.5, 1.25) == (
         "gnss: 3 gaps longer than its availability window 0.50 s, the longest 1.3 s."
