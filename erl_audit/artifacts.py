@@ -19,6 +19,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from erl_audit.arrow import numpy_column, read_parquet
 from erl_audit.config import AuditConfig
 from erl_audit.errors import InputError
 from erl_audit.evidence import evidence_from_table, evidence_table
@@ -108,7 +109,7 @@ def _finding(d: dict[str, Any]) -> Finding:
 def _timeline(table: pa.Table) -> Table:
     cols: dict[str, np.ndarray] = {}
     for name in table.column_names:
-        v = table.column(name).to_numpy(zero_copy_only=False)
+        v = numpy_column(table.column(name))
         cols[name] = v.astype(str) if v.dtype == object else v
     return Table(cols)
 
@@ -142,7 +143,7 @@ def result_from(doc: dict[str, Any], timeline: pa.Table, evidence: pa.Table) -> 
 def _parquet_bytes(table: pa.Table) -> pa.Table:
     buf = io.BytesIO()
     pq.write_table(table, buf, compression="zstd")
-    return pq.read_table(io.BytesIO(buf.getvalue()))
+    return read_parquet(io.BytesIO(buf.getvalue()))
 
 
 def roundtrip(result: AuditResult) -> AuditResult:
@@ -168,8 +169,8 @@ def load_result(folder: str | Path) -> AuditResult:
         doc = json.loads((root / "audit.json").read_text(encoding="utf-8"))
         return result_from(
             doc,
-            pq.read_table(root / "timeline.parquet"),
-            pq.read_table(root / "evidence.parquet"),
+            read_parquet(root / "timeline.parquet"),
+            read_parquet(root / "evidence.parquet"),
         )
     except (OSError, ValueError, KeyError, TypeError, pa.ArrowException) as err:
         raise InputError(f"The audit in {str(root)!r} cannot be read ({err}).") from None

@@ -27,7 +27,7 @@ import numpy.typing as npt
 import pyarrow as pa
 
 from erl_audit import monitor as m
-from erl_audit.arrow import arrow_array, string_runs_array
+from erl_audit.arrow import arrow_array, numpy_column, string_runs_array
 from erl_audit.config import AuditConfig
 from erl_audit.model import NO_TIME, DriveLog, Plan, QualityIssue, StopBar, Table
 
@@ -306,7 +306,7 @@ def evidence_from_table(table: pa.Table) -> Evidence:
     st = json.loads(raw.decode())
     samples = {}
     for name in EVIDENCE_COLUMNS:
-        v = table.column(name).to_numpy(zero_copy_only=False)
+        v = numpy_column(table.column(name))
         samples[name] = v.astype(object) if name in ("series", "phase") else v
     geo = st["geo_origin"]
     return Evidence(

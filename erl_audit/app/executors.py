@@ -83,14 +83,13 @@ class SerialExecutor:
 #: modules a worker process imports before its first job, once for all workers: in the
 #: driver before it forks them, else in the forkserver (a caller adds the reports it
 #: writes: :func:`make_executor`'s ``preload``). None starts a thread that a fork breaks
-#: (OpenBLAS and Arrow re-create their pools in a forked child). pandas: pyarrow imports
-#: it on its first ``pa.array`` (0.4 s).
+#: (OpenBLAS and Arrow re-create their pools in a forked child). Not pandas: no step of a
+#: job needs it (the artifacts are read back without ``pyarrow.dataset``, which imports it:
+#: :func:`erl_audit.arrow.read_parquet`); a reader that does imports it itself.
 PRELOAD: tuple[str, ...] = (
     "numpy",
-    "pandas",
     "pyarrow",
     "pyarrow.parquet",
-    "pyarrow.dataset",  # pq.read_table (reports read the artifacts back)
     "erl_audit.engine",
     "erl_audit.output",
     "erl_audit.artifacts",

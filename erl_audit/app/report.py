@@ -54,11 +54,10 @@ def fleet_rows(out: Path) -> list[LogSummary]:
     log's ``audit.json`` (a failed log from its row)."""
     import json
 
-    import pyarrow.parquet as pq
-
+    from erl_audit.arrow import read_parquet
     from erl_audit.summary import failed_summary, summarize_audit
 
-    table = pq.read_table(out / "logs.parquet").to_pylist()
+    table = read_parquet(out / "logs.parquet").to_pylist()
     rows: list[LogSummary] = []
     seen: set[tuple[str | None, str]] = set()
     for rec in table:

@@ -15,10 +15,11 @@ def load_tau(folder: str, approach: int, start_ns: int | None) -> tuple[Any, Any
     if not folder or start_ns is None:
         return None
     import numpy as np
-    import pyarrow.parquet as pq
+
+    from erl_audit.arrow import read_parquet
 
     try:
-        t = pq.read_table(Path(folder) / "timeline.parquet", columns=["t_ns", "approach", "tau"])
+        t = read_parquet(Path(folder) / "timeline.parquet", columns=["t_ns", "approach", "tau"])
     except Exception as err:
         raise InputError(f"{folder}/timeline.parquet cannot be read ({err}).") from None
     ap = np.asarray(t.column("approach"))

@@ -147,10 +147,10 @@ def _read_fleet(root: Path) -> tuple[list[LogAudit], list[str]]:
     table = root / "logs.parquet"
     if not table.is_file():
         return [_read_log_folder(p) for p in subs], notes
-    import pyarrow.parquet as pq
+    from erl_audit.arrow import read_parquet
 
     try:
-        rows = pq.read_table(
+        rows = read_parquet(
             table, columns=["log_key", "log_id", "source_path", "status", "error"]
         ).to_pylist()
     except Exception as err:  # pyarrow raises several types for a bad file
@@ -237,11 +237,11 @@ def _pick_point(rows: Sequence[Mapping[str, Any]], params: Sequence[str], sel: s
 
 
 def _read_sweep_point(root: Path, sel: str) -> AuditSet:
-    import pyarrow.parquet as pq
+    from erl_audit.arrow import read_parquet
 
     table = root / "sweep_approaches.parquet"
     try:
-        t = pq.read_table(table)
+        t = read_parquet(table)
     except Exception as err:
         raise InputError(f"{str(table)!r} is not a readable sweep table ({err}).") from None
     params = _sweep_params(t.column_names)
@@ -281,7 +281,7 @@ def _read_sweep_point(root: Path, sel: str) -> AuditSet:
     notes = [f"sweep point {point} of {root}: " + ", ".join(f"{k}={v}" for k, v in pt.items())]
     summary = root / "sweep.parquet"
     if summary.is_file():
-        srows = pq.read_table(summary, columns=["point", "failed"]).to_pylist()
+        srows = read_parquet(summary, columns=["point", "failed"]).to_pylist()
         failed = sum(int(r["failed"]) for r in srows if int(r["point"]) == point)
         if failed:
             notes.append(
