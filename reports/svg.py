@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import html
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -48,6 +49,18 @@ def _num(v: float) -> str:
     """A compact coordinate (one decimal, no trailing .0)."""
     s = f"{v:.1f}"
     return s[:-2] if s.endswith(".0") else s
+
+
+_TRAILING_ZERO = re.compile(r"\.0(?!\d)")  # a one-decimal number's ".0" (never before a digit)
+
+
+def _moves(cmd: Sequence[str], x: F64, y: F64) -> str:
+    """``"".join(f"{c}{_num(a)} {_num(b)}")`` over the points (command, x, y), formatted in
+    one ``%`` call: a 1-hour report draws ~330,000 coordinates."""
+    n = len(cmd)
+    args = np.empty((n, 3), dtype=object)
+    args[:, 0], args[:, 1], args[:, 2] = cmd, x, y
+    return _TRAILING_ZERO.sub("", ("%s%.1f %.1f" * n) % tuple(args.ravel().tolist()))
 
 
 # --------------------------------------------------------------------------- data helpers
@@ -416,10 +429,7 @@ class Axes:
             return ""
         starts = ok & ~np.concatenate([[False], ok[:-1]])
         idx = np.flatnonzero(ok)
-        xs = [_num(v) for v in px[idx].tolist()]
-        ys = [_num(v) for v in py[idx].tolist()]
-        cmd = np.where(starts[idx], "M", "L").tolist()
-        return "".join(f"{c}{a} {b}" for c, a, b in zip(cmd, xs, ys, strict=True))
+        return _moves(np.where(starts[idx], "M", "L").tolist(), px[idx], py[idx])
 
     def line(
         self,
@@ -633,14 +643,17 @@ class Axes:
             if not len(seg):
                 continue
             # join consecutive segments of the same bin into one run
+            # (a run's first segment adds its start point M, every segment its end point L)
             run_start = np.concatenate([[True], np.diff(seg) > 1])
-            parts = []
-            for i, s in zip(seg.tolist(), run_start.tolist(), strict=True):
-                if s:
-                    parts.append(f"M{_num(px[i])} {_num(py[i])}")
-                parts.append(f"L{_num(px[i + 1])} {_num(py[i + 1])}")
+            at_end = np.arange(len(seg)) + np.cumsum(run_start)
+            point = np.empty(len(seg) + int(run_start.sum()), dtype=np.int64)
+            point[at_end] = seg + 1
+            point[at_end[run_start] - 1] = seg[run_start]
+            cmd = np.full(len(point), "L")
+            cmd[at_end[run_start] - 1] = "M"
+            d = _moves(cmd.tolist(), px[point], py[point])
             self._body.append(
-                f'<path d="{"".join(parts)}" fill="none" stroke="{esc(color)}" '
+                f'<path d="{d}" fill="none" stroke="{esc(color)}" '
                 f'stroke-width="{width:g}" stroke-linecap="round" stroke-linejoin="round"/>'
             )
 

@@ -438,9 +438,11 @@ def cmd_audit(ns: argparse.Namespace) -> int:
 
 def _report_modules(opts: AuditOptions) -> tuple[str, ...]:
     """The report modules a fleet worker imports for its first log: imported once for all
-    workers (:func:`erl_audit.app.executors.make_executor`), rerun only for files."""
+    workers (:func:`erl_audit.app.executors.make_executor`), rerun only for files, with
+    pandas: rerun's own ``pa.array`` calls import it on a recording's first write."""
     html = ("reports.html:preload",) if opts.html else ()
-    return (*html, "reports.rerun_log") if opts.rrd and not opts.connect else html
+    rrd = ("pandas", "reports.rerun_log") if opts.rrd and not opts.connect else ()
+    return (*html, *rrd)
 
 
 def _write_fleet(

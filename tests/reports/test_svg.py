@@ -112,3 +112,43 @@ def test_text_from_a_log_is_escaped_everywhere() -> None:
     assert "<script" not in out and "</script>" not in out
     assert out.count("&lt;script&gt;") >= 6  # title, id, labels, tooltips: all escaped
     assert not hasattr(ax, "raw")
+
+
+@settings(deadline=None, max_examples=80)
+@given(
+    st.lists(
+        st.tuples(
+            st.sampled_from("ML"),
+            st.floats(-1e7, 1e7, allow_nan=False) | st.sampled_from([-0.04, -0.05, 0.05, 0.25, 0.35, 10.0, -0.0]),
+            st.floats(-1e7, 1e7, allow_nan=False),
+        ),
+        max_size=30,
+    )
+)
+def test_moves_formats_each_point_as_num(points: list[tuple[str, float, float]]) -> None:
+    """The path text formatted in one call is the one each point formatted alone gives:
+    half-way values, -0.0 and numbers ending in .0 included ("-0", "10")."""
+    cmd = [c for c, _, _ in points]
+    x = np.array([p[1] for p in points], dtype=np.float64)
+    y = np.array([p[2] for p in points], dtype=np.float64)
+    want = "".join(f"{c}{svg._num(a)} {svg._num(b)}" for c, a, b in points)
+    assert svg._moves(cmd, x, y) == want
+
+
+def test_moves_by_hand() -> None:
+    got = svg._moves(["M", "L", "L"], np.array([10.0, -0.04, 0.25]), np.array([2.96, 100.05, -3.0]))
+    assert got == "M10 3L-0 100L0.2 -3"
+
+
+def test_colored_line_joins_runs_of_one_bin() -> None:
+    """Segments of one colour bin that follow each other form one run (one M); a bin's
+    runs are separate (M again): bin 0 holds segments 0, 1 and 3, bin 1 segment 2."""
+    ax = svg.Axes(x_domain=(0.0, 4.0), y_domain=(0.0, 1.0))
+    x = np.arange(5.0)
+    ax.colored_line(x, np.full(5, 0.5), [0.0, 0.0, 1.0, 0.0, 0.0], [0.0, 0.5], ["#111111", "#222222"])
+    px = [svg._num(float(ax.sx(v))) for v in x]
+    py = svg._num(float(ax.sy(0.5)))
+    out = ax.render()
+    p = [f"{v} {py}" for v in px]
+    assert f'd="M{p[0]}L{p[1]}L{p[2]}M{p[3]}L{p[4]}" fill="none" stroke="#111111"' in out
+    assert f'd="M{p[2]}L{p[3]}" fill="none" stroke="#222222"' in out
