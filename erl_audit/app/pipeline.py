@@ -7,6 +7,7 @@ readers, the core and reports meet for one log.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -162,18 +163,29 @@ def _current_audit(
     return aud
 
 
-def write_reports(result: Any, folder: Path, *, html: bool = True, rrd: bool = True) -> None:
+def write_reports(
+    result: Any,
+    folder: Path,
+    *,
+    html: bool = True,
+    rrd: bool = True,
+    writer: RrdChild | None = None,
+) -> None:
     """Write ``report.html`` and ``audit.rrd`` of an audit loaded from its artifacts
     (:func:`erl_audit.artifacts.load_result`) into ``folder``: the audit and
     ``erl-audit report`` call this with the same input, so their files are the same.
 
-    With both to write, a process that has started no thread and not imported rerun (a
-    single-log run; fleet workers have rerun preloaded) writes the .rrd in a forked child
-    while it renders the HTML: the two are independent and each ~1 s on a 1-hour log, so a
-    second core halves the reports' wall time. The child's file is the one an in-process
-    write gives (test); if the child fails, the .rrd is written again here, so an error
-    surfaces as it would without the fork."""
-    child = _fork_rrd_writer(result, folder) if html and rrd else None
+    The .rrd is written by ``writer`` (an :class:`RrdChild` the audit forked before it read
+    the log, told the folder already) or, with both files to write, by a child forked now
+    while this process renders the HTML: the two are independent and each ~0.5-1 s on a
+    1-hour log, so a second core halves the reports' wall time. A child's file is the one
+    an in-process write gives (test); if the child fails, the .rrd is written again here, so
+    an error surfaces as it would without the fork."""
+    child = writer
+    if child is None and html and rrd:
+        child = RrdChild.fork(result)
+        if child is not None:
+            child.send(folder)
     try:
         if html:
             from reports.html import write_report
@@ -181,9 +193,9 @@ def write_reports(result: Any, folder: Path, *, html: bool = True, rrd: bool = T
             write_report(result, folder / "report.html")
     except BaseException:
         if child is not None:
-            _reap(child, kill=True)
+            child.cancel()
         raise
-    if child is not None and _reap(child):
+    if child is not None and child.wait():
         return
     if rrd:
         from reports.rerun_log import write_rrd
@@ -191,41 +203,99 @@ def write_reports(result: Any, folder: Path, *, html: bool = True, rrd: bool = T
         write_rrd(result, folder / "audit.rrd")
 
 
-def _fork_rrd_writer(result: Any, folder: Path) -> int | None:
-    """The pid of a forked child writing ``folder/audit.rrd``, or None where a fork is not
-    safe (:func:`~erl_audit.app.executors.fork_is_safe`: the fleet workers' rule; rerun's
-    threads, once imported, rule it out)."""
+class RrdChild:
+    """A forked child that writes one audit folder's ``audit.rrd`` once it is told which
+    (:meth:`send`). Forked before the log is read (:meth:`fork` without a result), it
+    imports rerun (and the pandas its arrays import) while the parent reads and audits, on
+    the second core, then loads the artifacts itself; forked with the result in memory, it
+    writes that. Only where a fork is safe (:func:`~erl_audit.app.executors.fork_is_safe`:
+    the fleet workers' rule; rerun's threads, once imported, rule it out). The child ends
+    with ``os._exit``: it runs none of the parent's exit handlers."""
+
+    def __init__(self, pid: int, fd: int) -> None:
+        self.pid, self._fd = pid, fd
+        self._status: bool | None = None
+
+    @classmethod
+    def fork(cls, result: Any = None) -> RrdChild | None:
+        import os
+
+        from erl_audit.app.executors import fork_is_safe, frozen_heap
+
+        if not fork_is_safe():
+            return None
+        read_end, write_end = os.pipe()
+        with frozen_heap():
+            pid = os.fork()
+        if pid != 0:
+            os.close(read_end)
+            return cls(pid, write_end)
+        os.close(write_end)
+        code = 1
+        try:
+            code = _write_rrd_when_told(read_end, result)
+        except BaseException:  # reported by the parent's own write
+            pass
+        finally:
+            os._exit(code)
+
+    def send(self, folder: Path) -> None:
+        """Write ``folder/audit.rrd`` now (the core outputs are in ``folder``)."""
+        import os
+
+        if self._fd >= 0:
+            with contextlib.suppress(OSError):  # the child is gone: wait() says so
+                os.write(self._fd, os.fsencode(str(folder)))
+            self._close()
+
+    def wait(self) -> bool:
+        """Wait for the child; whether it wrote its file."""
+        import os
+
+        self._close()  # not told: the child exits without writing
+        if self._status is None:
+            _, status = os.waitpid(self.pid, 0)
+            self._status = os.waitstatus_to_exitcode(status) == 0
+        return self._status
+
+    def cancel(self) -> None:
+        """Stop the child (its file, if any, is not used) and reap it."""
+        import os
+        import signal
+
+        if self._status is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(self.pid, signal.SIGKILL)
+            self.wait()
+            self._status = False
+
+    def _close(self) -> None:
+        import os
+
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
+
+
+def _write_rrd_when_told(fd: int, result: Any) -> int:
+    """The child's work: wait for a folder on ``fd`` (end of file: nothing to do), write its
+    ``audit.rrd`` from ``result`` or from its artifacts; the exit code."""
     import os
 
-    from erl_audit.app.executors import fork_is_safe, frozen_heap
+    from reports.rerun_log import write_rrd
 
-    if not fork_is_safe():
-        return None
-    with frozen_heap():
-        pid = os.fork()
-    if pid != 0:
-        return pid
-    code = 1
-    try:
-        from reports.rerun_log import write_rrd
+    if result is None:
+        import pandas  # noqa: F401  rerun's pa.array imports it on the first write: now
 
-        write_rrd(result, folder / "audit.rrd")
-        code = 0
-    except BaseException:  # reported by the parent's own write
-        pass
-    finally:
-        os._exit(code)
-
-
-def _reap(pid: int, *, kill: bool = False) -> bool:
-    """Wait for the .rrd child (killed first when ``kill``); whether it wrote its file."""
-    import os
-    import signal
-
-    if kill:
-        os.kill(pid, signal.SIGKILL)
-    _, status = os.waitpid(pid, 0)
-    return os.waitstatus_to_exitcode(status) == 0
+        from erl_audit.artifacts import load_result
+    told = b""
+    while chunk := os.read(fd, 65536):
+        told += chunk
+    if not told:
+        return 0
+    folder = Path(os.fsdecode(told))
+    write_rrd(result if result is not None else load_result(folder), folder / "audit.rrd")
+    return 0
 
 
 def staged_summary(task: Any, opts: AuditOptions) -> LogSummary | None:
@@ -322,19 +392,27 @@ def process_log(task: Any, opts: AuditOptions) -> LogSummary:
                 )
             except (KeyError, TypeError, ValueError, AttributeError):
                 pass  # an audit.json of another shape: audited again
-    log = open_log(path, opts.mapping, opts.route)
-    result = audit(log, config)
-    del log  # the result carries what the outputs need (the evidence): the log's arrays go
-    release_freed_memory()
-    folder = write_core_outputs(result, task.staging)
-    if opts.html or opts.rrd or opts.connect:
-        loaded = load_result(folder)  # the reports and the live viewer render this one load
-        write_reports(loaded, folder, html=opts.html, rrd=opts.rrd)
-        if opts.connect:
-            from reports.rerun_log import stream_to
+    # the .rrd writer: forked now (where safe), it imports rerun while this process reads
+    writer = RrdChild.fork() if opts.rrd else None
+    try:
+        log = open_log(path, opts.mapping, opts.route)
+        result = audit(log, config)
+        del log  # the result carries what the outputs need (the evidence): the log's arrays go
+        release_freed_memory()
+        folder = write_core_outputs(result, task.staging)
+        if writer is not None:
+            writer.send(folder)
+        if opts.html or opts.rrd or opts.connect:
+            loaded = load_result(folder)  # the reports and the live viewer render this one load
+            write_reports(loaded, folder, html=opts.html, rrd=opts.rrd, writer=writer)
+            if opts.connect:
+                from reports.rerun_log import stream_to
 
-            stream_to(loaded, opts.connect)
-        del loaded
+                stream_to(loaded, opts.connect)
+            del loaded
+    finally:
+        if writer is not None:
+            writer.cancel()  # reaped already unless something failed
     write_job_file(
         folder,
         {

@@ -33,7 +33,9 @@ def test_the_reports_and_the_live_viewer_render_one_load_of_the_artifacts(
         loads.append(Path(folder))
         return real_load(folder)
 
-    def fake_write_reports(result: Any, folder: Path, *, html: bool, rrd: bool) -> None:
+    def fake_write_reports(
+        result: Any, folder: Path, *, html: bool, rrd: bool, writer: Any = None
+    ) -> None:
         rendered.append(("reports", result))
         if html:  # the job record lists it
             (folder / "report.html").write_text("", encoding="utf-8")
@@ -78,8 +80,11 @@ if mode == "child-fails":  # a stand-in writer (rerun not imported) that fails i
         importlib.import_module("reports.rerun_log").write_rrd(result, path)
     sys.modules["reports.rerun_log"] = types.SimpleNamespace(write_rrd=flaky)
 forked = []
-real_fork = pipeline._fork_rrd_writer
-pipeline._fork_rrd_writer = lambda r, f: forked.append(real_fork(r, f)) or forked[-1]
+real_fork = pipeline.RrdChild.fork
+def counting_fork(result=None):
+    forked.append(real_fork(result))
+    return forked[-1]
+pipeline.RrdChild.fork = counting_fork
 pipeline.write_reports(artifacts.load_result(src), Path(dst))
 print("forked" if forked and forked[0] is not None else "not forked")
 """
@@ -129,3 +134,85 @@ def test_the_forked_rrd_writer_writes_what_an_in_process_one_does(tmp_path: Path
     for mode in ("fork", "child-fails"):  # the child's file, or the parent's second write
         assert _rrd_content(tmp_path / mode / "audit.rrd") == want
         assert (tmp_path / mode / "report.html").read_bytes() == html
+
+
+_PROCESS = """
+import os, sys
+from pathlib import Path
+from erl_audit.app import pipeline
+from erl_audit.app.fleet import FleetTask
+mode, log, dst = sys.argv[1:4]
+if mode == "child-fails":  # the early child's writer fails: the parent writes the file
+    import importlib, types
+    parent = os.getpid()
+    def flaky(result, path):
+        if os.getpid() != parent:
+            raise RuntimeError("the forked writer fails")
+        del sys.modules["reports.rerun_log"]
+        importlib.import_module("reports.rerun_log").write_rrd(result, path)
+    sys.modules["reports.rerun_log"] = types.SimpleNamespace(write_rrd=flaky)
+forked = []
+real_fork = pipeline.RrdChild.fork
+def counting_fork(result=None):
+    forked.append((result is None, "rerun" in sys.modules, real_fork(result) ))
+    return forked[-1][2]
+pipeline.RrdChild.fork = counting_fork
+task = FleetTask(path=Path(log), staging=Path(dst))
+opts = pipeline.AuditOptions(paths=(task.path,), out=Path(dst))
+try:
+    pipeline.process_log(task, opts)
+except Exception as err:
+    print(type(err).__name__)
+try:
+    os.waitpid(-1, os.WNOHANG)
+    print("a child is left")
+except ChildProcessError:
+    print("no child left")
+print([(early, rerun, child is not None) for early, rerun, child in forked])
+"""
+
+
+@pytest.mark.slow  # fresh interpreters
+def test_the_rrd_writer_forked_before_the_read_writes_what_an_in_process_one_does(
+    tmp_path: Path,
+) -> None:
+    """A one-log audit forks its .rrd writer before it reads the log (rerun not imported
+    yet: the child imports it while the parent reads) and tells it the folder once the core
+    outputs are written: the child's file is the one written in-process from the same
+    artifacts; if the child fails, the parent writes it; if the log cannot be read, the
+    child is reaped and nothing is left running."""
+    import subprocess
+    import sys
+
+    from erl_audit.artifacts import load_result
+    from reports.rerun_log import write_rrd
+    from tests.erl_audit.app.test_executors import _STAMP, _rrd_content
+
+    bad = tmp_path / "truncated.mcap"
+    bad.write_bytes((SAMPLES / "S3_eco_only.mcap").read_bytes()[:9])
+    said = {}
+    for mode, log in (
+        ("fork", SAMPLES / "S3_eco_only.mcap"),
+        ("child-fails", SAMPLES / "S3_eco_only.mcap"),
+        ("bad-log", bad),
+    ):
+        run = subprocess.run(
+            [sys.executable, "-c", _PROCESS, mode, str(log), str(tmp_path / mode)],
+            capture_output=True,
+            text=True,
+            check=True,
+            cwd=Path(__file__).parents[3],
+        )
+        said[mode] = run.stdout.strip().splitlines()
+    # forked once, before the read (no result yet), rerun not imported; no second fork
+    assert said["fork"] == ["no child left", "[(True, False, True)]"]
+    assert said["child-fails"] == said["fork"]
+    assert said["bad-log"] == ["InputError", "no child left", "[(True, False, True)]"]
+    (folder,) = (p.parent for p in (tmp_path / "fork").glob("*/audit.json"))
+    here = write_rrd(load_result(folder), tmp_path / "here.rrd")
+    want = _rrd_content(here)
+    assert _rrd_content(folder / "audit.rrd") == want
+    (again,) = (p.parent for p in (tmp_path / "child-fails").glob("*/audit.json"))
+    assert _rrd_content(again / "audit.rrd") == want
+    html = [_STAMP.sub(b"", (f / "report.html").read_bytes()) for f in (folder, again)]
+    assert html[0] == html[1]  # the audits' time stamps aside
