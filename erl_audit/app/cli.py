@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 from erl_audit.app import report as report_command
 from erl_audit.app.arguments import add_out, add_paths
-from erl_audit.app.diff.command import add_diff_parser, run_diff
+from erl_audit.app.diff.arguments import add_diff_parser
 from erl_audit.numbers import count_words
 
 if TYPE_CHECKING:
@@ -568,6 +568,12 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
     return run(ns)
 
 
+def cmd_diff(ns: argparse.Namespace) -> int:
+    from erl_audit.app.diff.command import run_diff
+
+    return run_diff(ns)
+
+
 def cmd_config(ns: argparse.Namespace) -> int:
     print(load_config(ns.config).to_toml(), end="")
     return EXIT_OK
@@ -580,7 +586,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "view": cmd_view,
     "config": cmd_config,
     "sweep": cmd_sweep,
-    "diff": run_diff,
+    "diff": cmd_diff,
     "report": report_command.cmd_report,
 }
 

@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 from markupsafe import escape
 
-from erl_audit.app.diff import AuditSet, LogAudit, diff_document, diff_sets
+from erl_audit.app.diff.document import diff_document
+from erl_audit.app.diff.result import diff_sets
+from erl_audit.app.diff.sides import AuditSet, LogAudit
 from reports.diff_html import Overlay, overlay_svg, render_diff_html
 from reports.page import _SORT_JS, CSP
 from tests.reports.conftest import PAYLOADS

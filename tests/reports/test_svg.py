@@ -119,7 +119,8 @@ def test_text_from_a_log_is_escaped_everywhere() -> None:
     st.lists(
         st.tuples(
             st.sampled_from("ML"),
-            st.floats(-1e7, 1e7, allow_nan=False) | st.sampled_from([-0.04, -0.05, 0.05, 0.25, 0.35, 10.0, -0.0]),
+            st.floats(-1e7, 1e7, allow_nan=False)
+            | st.sampled_from([-0.04, -0.05, 0.05, 0.25, 0.35, 10.0, -0.0]),
             st.floats(-1e7, 1e7, allow_nan=False),
         ),
         max_size=30,
@@ -145,7 +146,9 @@ def test_colored_line_joins_runs_of_one_bin() -> None:
     runs are separate (M again): bin 0 holds segments 0, 1 and 3, bin 1 segment 2."""
     ax = svg.Axes(x_domain=(0.0, 4.0), y_domain=(0.0, 1.0))
     x = np.arange(5.0)
-    ax.colored_line(x, np.full(5, 0.5), [0.0, 0.0, 1.0, 0.0, 0.0], [0.0, 0.5], ["#111111", "#222222"])
+    ax.colored_line(
+        x, np.full(5, 0.5), [0.0, 0.0, 1.0, 0.0, 0.0], [0.0, 0.5], ["#111111", "#222222"]
+    )
     px = [svg._num(float(ax.sx(v))) for v in x]
     py = svg._num(float(ax.sy(0.5)))
     out = ax.render()

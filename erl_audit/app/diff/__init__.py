@@ -23,34 +23,6 @@ One job per module:
 - :mod:`.rows`: the summary counts and the row of a changed log, shared by every output;
 - :mod:`.document`: ``diff.json``; :mod:`.text`: the terminal summary and ``diff.md``;
   :mod:`.overlays`: the trust traces ``diff.html`` overlays;
-- :mod:`.command`: the subcommand (:func:`add_diff_parser`, :func:`run_diff`).
+- :mod:`.arguments`: its command line (:func:`~.arguments.add_diff_parser`, light: every
+  CLI start imports it); :mod:`.command`: the subcommand (:func:`~.command.run_diff`).
 """
-
-from __future__ import annotations
-
-from erl_audit.app.diff.command import add_diff_parser, diff_outputs, run_diff, write_outputs
-from erl_audit.app.diff.compare import compare_value, diff_findings
-from erl_audit.app.diff.document import diff_document
-from erl_audit.app.diff.match import match_logs
-from erl_audit.app.diff.regressions import regressions_of
-from erl_audit.app.diff.result import STATUSES, Diff, diff_pair, diff_sets
-from erl_audit.app.diff.sides import AuditSet, LogAudit, read_side
-
-__all__ = [
-    "STATUSES",
-    "AuditSet",
-    "Diff",
-    "LogAudit",
-    "add_diff_parser",
-    "compare_value",
-    "diff_document",
-    "diff_findings",
-    "diff_outputs",
-    "diff_pair",
-    "diff_sets",
-    "match_logs",
-    "read_side",
-    "regressions_of",
-    "run_diff",
-    "write_outputs",
-]

@@ -287,8 +287,12 @@ def test_config_output_is_commented_and_loads_back(
 
 def test_cli_start_up_imports_no_heavy_module() -> None:
     """`erl-audit --version` / `--help` stay fast: the parser's import chain loads none of
-    numpy, pandas, pyarrow, rerun, dask (they load inside the subcommand that needs them)."""
-    heavy = ("numpy", "pandas", "pyarrow", "rerun", "dask", "distributed", "scipy", "jinja2")
+    numpy, pandas, pyarrow, rerun, dask, nor the diff's own modules (they load inside the
+    subcommand that needs them)."""
+    heavy = (
+        *("numpy", "pandas", "pyarrow", "rerun", "dask", "distributed", "scipy", "jinja2"),
+        *("erl_audit.app.diff.command", "erl_audit.app.diff.sides", "erl_audit.app.diff.result"),
+    )
     code = (
         "import sys\n"
         "from erl_audit.app.cli import build_parser\n"

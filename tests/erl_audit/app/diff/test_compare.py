@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from erl_audit.app.diff import compare_value, diff_findings
+from erl_audit.app.diff.compare import compare_value, diff_findings
 from tests.erl_audit.app.diff.conftest import NS
 
 

@@ -9,7 +9,8 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from erl_audit.app.diff import LogAudit, match_logs
+from erl_audit.app.diff.match import match_logs
+from erl_audit.app.diff.sides import LogAudit
 from tests.erl_audit.app.diff.conftest import Audited, RunDiff
 
 

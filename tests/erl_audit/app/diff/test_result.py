@@ -11,7 +11,7 @@ from typing import Any
 import pytest
 
 from erl_audit import __version__
-from erl_audit.app.diff import STATUSES
+from erl_audit.app.diff.result import STATUSES
 from tests.conftest import TAU_SAFE_NEW
 from tests.erl_audit.app.diff.conftest import Audited, RunDiff
 
