@@ -67,6 +67,13 @@ class Runs:
 
 def timed4(cmd: list[str], env: dict[str, str], cwd: Path) -> tuple[float, float]:
     """(wall seconds, peak RSS MB) of one whole process, via os.wait4."""
+    wall, rss, _ = timed_cpu(cmd, env, cwd)
+    return wall, rss
+
+
+def timed_cpu(cmd: list[str], env: dict[str, str], cwd: Path) -> tuple[float, float, float]:
+    """(wall seconds, peak RSS MB, CPU seconds) of one whole process, via os.wait4: the CPU
+    is user + sys of the process and of the children it waited for (a forked .rrd writer)."""
     with tempfile.TemporaryFile() as errf:
         t0 = time.perf_counter()
         proc = subprocess.Popen(cmd, env=env, cwd=cwd, stdout=subprocess.DEVNULL, stderr=errf)
@@ -77,7 +84,19 @@ def timed4(cmd: list[str], env: dict[str, str], cwd: Path) -> tuple[float, float
             errf.seek(0)
             tail = errf.read().decode(errors="replace").strip()[-400:]
             raise RuntimeError(f"{' '.join(cmd[:4])} failed ({proc.returncode}): {tail}")
-    return wall, usage.ru_maxrss / 1024.0
+    return wall, usage.ru_maxrss / 1024.0, usage.ru_utime + usage.ru_stime
+
+
+def tree_at(ref: str, tmp: Path) -> Path:
+    """The source tree of git ``ref`` extracted under ``tmp`` (or ``ref`` itself when it
+    names an extracted tree): what ``--before`` runs."""
+    if Path(ref).is_dir():
+        return Path(ref).resolve()
+    tree = tmp / "before"
+    tree.mkdir()
+    archive = subprocess.run(["git", "archive", ref], cwd=REPO, capture_output=True, check=True)
+    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive.stdout, check=True)
+    return tree
 
 
 def _load() -> str:
@@ -103,16 +122,8 @@ def main(args: argparse.Namespace) -> int:
         tmp = Path(tmp_s)
         envs: dict[str, dict[str, str]] = {}
         trees: dict[str, Path] = {"audit": REPO}
-        if args.before and Path(args.before).is_dir():  # an extracted tree
-            trees["audit_before"] = Path(args.before).resolve()
-        elif args.before:
-            before = tmp / "before"
-            before.mkdir()
-            archive = subprocess.run(
-                ["git", "archive", args.before], cwd=REPO, capture_output=True, check=True
-            ).stdout
-            subprocess.run(["tar", "-x", "-C", str(before)], input=archive, check=True)
-            trees["audit_before"] = before
+        if args.before:
+            trees["audit_before"] = tree_at(args.before, tmp)
         for name, tree in trees.items():
             env = dict(os.environ)
             env["PYTHONPATH"] = str(tree)

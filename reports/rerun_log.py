@@ -75,7 +75,9 @@ disabled.
 
 from __future__ import annotations
 
+import contextlib
 import os
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -84,6 +86,7 @@ import numpy as np
 import numpy.typing as npt
 import rerun as rr
 import rerun.blueprint as rrb
+import rerun_bindings
 from rerun.blueprint.encodings import TimelineColumn
 
 from erl_audit.errors import UsageError
@@ -189,15 +192,66 @@ def write_rrd(
     """
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
+
+    def sink(rec: rr.RecordingStream, blueprint: rrb.Blueprint) -> None:
+        with _blueprint_storage(blueprint) as storage:
+            rerun_bindings.save(path=str(out), default_blueprint=storage, recording=rec.to_native())
+
+    try:
+        _send(result, recording_id, sink)
+    finally:
+        _release_recordings()
+    return out
+
+
+def _send(
+    result: AuditResult,
+    recording_id: str | None,
+    sink: Callable[[rr.RecordingStream, rrb.Blueprint], None],
+    timeout_s: float = 1e38,
+) -> None:
+    """Log the recording of ``result`` to the sink ``sink`` attaches (with the blueprint),
+    flush it within ``timeout_s`` and disconnect."""
     rec = _recording(result, recording_id)
     tracks = _map_tracks(result)
-    rec.save(out, default_blueprint=build_blueprint(result, _tracks=tracks))
+    sink(rec, build_blueprint(result, _tracks=tracks))
     try:
         _log_result(rec, result, tracks)
-        rec.flush()
+        rec.flush(timeout_sec=timeout_s)
     finally:
         rec.disconnect()
-    return out
+
+
+@contextlib.contextmanager
+def _blueprint_storage(blueprint: rrb.Blueprint) -> Iterator[Any]:
+    """The blueprint as the in-memory recording a sink takes as its default blueprint: what
+    rerun 0.41's ``rr.save`` / ``rr.connect_grpc`` build (``create_in_memory_blueprint``),
+    with the blueprint's own stream disconnected once the sink holds it. Rerun leaves that
+    stream running otherwise, two threads and its buffers per file, which
+    :func:`_release_recordings` does not end."""
+    stream = rr.RecordingStream._from_native(
+        rerun_bindings.new_blueprint(
+            application_id=APPLICATION_ID,
+            make_default=False,
+            make_thread_default=False,
+            default_enabled=True,
+        )
+    )
+    try:
+        stream.set_time("blueprint", sequence=0)
+        blueprint._log_to_stream(stream)
+        yield stream.memory_recording().storage
+    finally:
+        stream.disconnect()
+
+
+def _release_recordings() -> None:
+    """End the recordings no Python object refers to any more (the one just written, once
+    its function returned, and its blueprint stream). Rerun 0.41 keeps a dropped
+    RecordingStream's two threads and buffers otherwise (``rr.init`` runs the same sweep):
+    ~4 threads and ~2.5 MB per log, 2,000 threads and 1.4 GB after 500 logs in one fleet
+    worker."""
+    rerun_bindings.flush_and_cleanup_orphaned_recordings()
 
 
 def stream_to(
@@ -214,19 +268,22 @@ def stream_to(
     :class:`~erl_audit.errors.UsageError` when the viewer cannot be reached.
     """
     grpc_url = _grpc_url(url)
-    rec = _recording(result, recording_id)
-    tracks = _map_tracks(result)
-    rec.connect_grpc(grpc_url, default_blueprint=build_blueprint(result, _tracks=tracks))
     try:
-        _log_result(rec, result, tracks)
-        rec.flush(timeout_sec=timeout_s)
+
+        def sink(rec: rr.RecordingStream, blueprint: rrb.Blueprint) -> None:
+            with _blueprint_storage(blueprint) as storage:
+                rerun_bindings.connect_grpc(
+                    url=grpc_url, default_blueprint=storage, recording=rec.to_native()
+                )
+
+        _send(result, recording_id, sink, timeout_s)
     except RuntimeError as err:
         raise UsageError(
             f"Could not stream to the Rerun viewer at {grpc_url!r} ({err}); start one "
             "(`rerun`, or `erl-audit view`) or leave out --connect."
         ) from None
     finally:
-        rec.disconnect()
+        _release_recordings()
 
 
 def _grpc_url(url: str) -> str:

@@ -453,3 +453,43 @@ def test_signal_phase_is_the_audited_group_only(tmp_path: Path) -> None:
     temporal, _ = _read(path)
     assert len(temporal["world/signal/phase"]) == 6  # the six group-1 messages
     assert not any(e.startswith("world/signal/group_") for e in temporal)
+
+
+_MANY = """
+import os, sys
+from erl_audit.artifacts import load_result
+from reports.rerun_log import write_rrd
+result = load_result(sys.argv[1])
+def threads():
+    return len(os.listdir("/proc/self/task"))
+write_rrd(result, sys.argv[2])
+after_one = threads()
+for _ in range(40):
+    write_rrd(result, sys.argv[2])
+print(after_one, threads())
+"""
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="counts threads in /proc")
+def test_recordings_are_released_after_each_file(tmp_path: Path) -> None:
+    """A fleet worker writes one recording per log: 40 more files leave no thread behind
+    (rerun 0.41 kept each dropped recording's threads and buffers, ~4 threads a file)."""
+    import subprocess
+    import sys
+
+    from erl_audit.app.cli import main
+    from tests.conftest import SAMPLES
+
+    out = tmp_path / "out"
+    args = ["audit", str(SAMPLES / "S0_eco_only.mcap"), "-o", str(out), "--no-html", "--no-rrd"]
+    assert main([*args, "-q"]) == 0
+    (folder,) = (p.parent for p in out.glob("*/audit.json"))
+    done = subprocess.run(
+        [sys.executable, "-c", _MANY, str(folder), str(tmp_path / "x.rrd")],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=Path(__file__).parents[2],
+    )
+    after_one, after_41 = map(int, done.stdout.split())
+    assert after_41 <= after_one  # the recording threads of each file ended with it
