@@ -399,9 +399,11 @@ def table_from_rows(
     """A typed Arrow table (missing keys are nulls) with the fleet schema metadata."""
     import pyarrow as pa
 
+    from erl_audit.arrow import pylist_array
+
     schema = _pa_schema(table, columns)
     data = list(rows)
-    arrays = [pa.array([r.get(n) for r in data], type=t) for n, t in columns]
+    arrays = [pylist_array([r.get(n) for r in data], t) for n, t in columns]
     return pa.Table.from_arrays(arrays, schema=schema)
 
 

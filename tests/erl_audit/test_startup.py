@@ -15,6 +15,8 @@ HEAVY = ("pandas", "scipy", "dask", "distributed", "rerun", "jinja2", "readers",
 
 
 def test_core_import_and_outputs_pull_in_nothing_heavy() -> None:
+    """Nor do the fleet tables (their columns are built like the artifacts', not by
+    ``pa.array``, whose first call imports pandas)."""
     code = (
         "import sys\n"
         "import erl_audit, erl_audit.engine, erl_audit.output, erl_audit.simulate\n"
@@ -24,6 +26,9 @@ def test_core_import_and_outputs_pull_in_nothing_heavy() -> None:
         "import tempfile\n"
         "log = simulate('S0', 'erl_gated')\n"
         "write_core_outputs(audit(log), tempfile.mkdtemp())\n"
+        "from erl_audit.summary import logs_columns, table_from_rows\n"
+        "row = {'log_id': 'a', 'start_ns': 1, 'start_time': 1, 'duration_s': 2.5, 'missed': True}\n"
+        "table_from_rows('logs', logs_columns(), [row, {}])\n"
         f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))\n"
     )
     out = subprocess.run(
