@@ -96,19 +96,24 @@ def pylist_array(values: list[Any], t: pa.DataType) -> pa.Array:
 
 def string_runs_array(values: Any) -> pa.Array:
     """The Arrow string array of ``values`` (an object or str array, each element as ``str``
-    gives it), built from its runs of equal neighbours: one string per run is encoded, the
-    rows take their run's code (a Dictionary array cast to plain strings). The same array
-    as :func:`arrow_array` of ``values.astype(str)``, without a fixed-width copy or a bytes
-    object per row: for long columns of few values (a series name, a phase)."""
+    gives it), built from its runs of equal neighbours: one string per run is encoded and
+    repeated over its run's rows, the offsets are the cumulative sum of each row's run's
+    byte length. The same array as :func:`arrow_array` of ``values.astype(str)``, without
+    a fixed-width copy or a bytes object per row: for long columns of few values (a series
+    name, a phase)."""
     v = np.asarray(values)
     n = len(v)
     if not n:
         return arrow_array(np.zeros(0, dtype="<U1"))
     head = np.ones(n, dtype=bool)
     head[1:] = v[1:] != v[:-1]
-    run_values = v[head].astype(str)
-    uniq, code_of_run = np.unique(run_values, return_inverse=True)
-    codes = code_of_run.astype(np.int32)[np.cumsum(head) - 1]
-    dictionary = arrow_array(uniq)
-    indices = arrow_array(codes)
-    return pa.DictionaryArray.from_arrays(indices, dictionary).cast(pa.string())
+    encoded = [x.encode() for x in v[head].astype(str).tolist()]
+    run_rows = np.diff(np.append(np.flatnonzero(head), n))
+    ends = np.cumsum(np.repeat(np.array([len(b) for b in encoded], dtype=np.int64), run_rows))
+    if ends[-1] >= 2**31:
+        return pa.array(v.astype(str))
+    offsets = np.empty(n + 1, dtype=np.int32)
+    offsets[0] = 0
+    offsets[1:] = ends
+    data = b"".join(b * k for b, k in zip(encoded, run_rows.tolist(), strict=True))
+    return pa.Array.from_buffers(pa.string(), n, [None, pa.py_buffer(offsets), pa.py_buffer(data)])
