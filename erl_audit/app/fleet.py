@@ -17,7 +17,7 @@ import sys
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, Protocol, TypeVar
 
 from erl_audit.app.executors import FleetExecutor, JobFailure, guarded
 from erl_audit.app.outdir import replace_folder, write_text_atomic
@@ -267,6 +267,32 @@ class FleetInterrupted(Exception):
         self.results = results
 
 
+class _Bar(Protocol):
+    def update(self, n: int) -> object: ...
+
+    def close(self) -> None: ...
+
+
+class _NoBar:
+    """A progress bar that shows nothing, without importing tqdm (~0.05 s)."""
+
+    def update(self, n: int) -> object:
+        return None
+
+    def close(self) -> None:
+        pass
+
+
+def _progress_bar(total: int, desc: str) -> _Bar:
+    from tqdm import tqdm
+
+    # no monitor thread: a bar redraws on every finished log anyway, and a running thread
+    # would keep the one-log pipeline from forking its .rrd writer (pipeline.write_reports)
+    tqdm.monitor_interval = 0
+    bar: _Bar = tqdm(total=total, desc=desc, unit="log", file=sys.stderr)
+    return bar
+
+
 def run_fleet(
     items: Sequence[T],
     job: Callable[[T], S],
@@ -284,17 +310,12 @@ def run_fleet(
     carries the finished results. With ``cost`` (an estimate of each job's time) the jobs
     are submitted costliest first, so that the last ones to finish are short (longest
     processing time first: the workers end within a short job of each other)."""
-    from tqdm import tqdm
-
-    # no monitor thread: a bar redraws on every finished log anyway, and a running thread
-    # would keep the one-log pipeline from forking its .rrd writer (pipeline.write_reports)
-    tqdm.monitor_interval = 0
     st = stats if stats is not None else FleetStats()
     results: list[S | None] = [None] * len(items)
     order = list(range(len(items)))
     if cost is not None:
         order.sort(key=lambda i: -cost(items[i]))  # stable: equal costs keep their order
-    bar = tqdm(total=len(items), desc=desc, unit="log", file=sys.stderr, disable=not progress)
+    bar: _Bar = _progress_bar(len(items), desc) if progress else _NoBar()
     try:
         handles = [executor.submit(guarded, job, items[i]) for i in order]
         index = {id(h): i for h, i in zip(handles, order, strict=True)}
