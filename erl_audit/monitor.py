@@ -17,6 +17,7 @@ from erl_audit.errors import InputError
 from erl_audit.model import EXTERNAL_SENSORS, NO_TIME, DriveLog, Plan, StopBar, Table
 from erl_audit.numbers import count_words
 from erl_audit.signals import SignalView
+from erl_audit.sorting import unique
 
 if TYPE_CHECKING:
     from erl_audit.result import MaxAgeRule
@@ -34,7 +35,7 @@ NS = 1_000_000_000
 def motion_times(log: DriveLog) -> I64:
     """Timestamps of the odometry and belief samples, merged."""
     parts = [log[n].t_ns for n in ("odometry", "belief") if log.has(n)]
-    return np.unique(np.concatenate(parts))
+    return unique(np.concatenate(parts))
 
 
 def valid_mask(table: Table) -> BoolA:

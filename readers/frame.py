@@ -30,6 +30,7 @@ from erl_audit.errors import InputError
 from erl_audit.model import POSITION_CHANNELS, QualityIssue, Route
 from erl_audit.numbers import count_words
 from erl_audit.plausibility import plausible_geo
+from erl_audit.sorting import unique
 from readers import routes
 from readers.plugin import Columns
 
@@ -224,7 +225,7 @@ def gnss_path(gnss: Columns) -> tuple[Route | None, str]:
     cum = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(sx), np.diff(sy)))])
     if cum[-1] < PATH_MIN_M:
         return None, ""
-    idx = np.unique(
+    idx = unique(
         np.concatenate([np.searchsorted(cum, np.arange(0.0, cum[-1], PATH_STEP_M)), [len(cum) - 1]])
     )
     line = np.stack([sx[idx], sy[idx]], axis=1)

@@ -41,6 +41,7 @@ import orjson
 
 from erl_audit.errors import InputError
 from erl_audit.model import Route, StopBar
+from erl_audit.sorting import unique
 
 __all__ = [
     "GeoRoute",
@@ -236,7 +237,7 @@ class _Grid:
         cells = np.floor((dense.xy - self.lo) / g).astype(np.int64)
         self.nx, self.ny = (int(v) + 1 for v in cells.max(axis=0))
         n_seg = len(sg.ln)
-        both = np.unique(self._key(cells[:, 0], cells[:, 1]) * n_seg + dense.seg)
+        both = unique(self._key(cells[:, 0], cells[:, 1]) * n_seg + dense.seg)
         self.key = both // n_seg  # sorted, one (cell, segment) entry each
         self.seg = (both % n_seg).astype(np.intp)
 
@@ -331,7 +332,7 @@ def _crossings(sg: _Segments, dense: _Dense) -> bool:
     far = j - i > 1
     if not far.any():
         return False
-    key = np.unique(i[far] * len(sg.ln) + j[far])
+    key = unique(i[far] * len(sg.ln) + j[far])
     i, j = key // len(sg.ln), key % len(sg.ln)
 
     def orient(o: F64, p: F64, q: F64) -> F64:
@@ -371,7 +372,7 @@ def _continuous(
     sb, _ = sg.s_t(jf, tb)
     db = np.sqrt(d2b)
     owner, seg, _, _ = _Grid(sg, dense, 2 * margin_m + dense.h).candidates(p)
-    key = np.unique(owner * len(sg.ln) + seg)
+    key = unique(owner * len(sg.ln) + seg)
     row, seg = key // len(sg.ln), key % len(sg.ln)
     d2, t_raw = sg.dist2_t(p[row, 0], p[row, 1], seg)
     s_c, _ = sg.s_t(seg, t_raw)
