@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from erl_audit.arrow import arrow_from_values, numpy_column, read_parquet, string_runs_array
+from erl_audit.arrow import numpy_column, pylist_array, read_parquet, string_runs_array
 
 
 @settings(deadline=None)  # the first pa.array imports pandas
@@ -29,6 +29,79 @@ def test_string_runs_array_of_a_fixed_width_array() -> None:
     assert got.to_pylist() == ["a", "a", "bc", "a"]
 
 
+_TYPES_AND_VALUES = [
+    (pa.string(), st.text(max_size=8)),
+    (pa.bool_(), st.booleans()),
+    (pa.float64(), st.floats(allow_nan=False) | st.integers(-(2**53), 2**53)),
+    (pa.int8(), st.integers(-128, 127)),
+    (pa.int32(), st.integers(-(2**31), 2**31 - 1)),
+    (pa.int64(), st.integers(-(2**63), 2**63 - 1)),
+    (pa.timestamp("ns", tz="UTC"), st.integers(-(2**63), 2**63 - 1)),
+]
+
+
+@settings(deadline=None)
+@given(
+    st.sampled_from(range(len(_TYPES_AND_VALUES))).flatmap(
+        lambda i: st.tuples(
+            st.just(_TYPES_AND_VALUES[i][0]),
+            st.lists(st.none() | _TYPES_AND_VALUES[i][1], max_size=30),
+        )
+    )
+)
+def test_pylist_array_is_pa_array(case: tuple[pa.DataType, list[object]]) -> None:
+    """Nulls anywhere (or everywhere), the extremes of each integer type, exact integers in
+    a float column and non-ASCII text give the array ``pa.array`` builds, nulls included."""
+    t, values = case
+    got = pylist_array(values, t)
+    got.validate(full=True)
+    want = pa.array(values, type=t)
+    assert got.type == want.type
+    assert got.null_count == want.null_count == sum(v is None for v in values)
+    assert got.equals(want)
+
+
+def test_pylist_array_nan_and_numpy_scalars() -> None:
+    got = pylist_array([float("nan"), np.float64(1.5), None], pa.float64())
+    assert got.null_count == 1
+    assert repr(got.to_pylist()) == "[nan, 1.5, None]"
+    assert pylist_array([np.bool_(True), None, False], pa.bool_()).to_pylist() == [
+        True,
+        None,
+        False,
+    ]
+
+
+@pytest.mark.parametrize(
+    ("values", "t", "want"),
+    [
+        ([2**63], pa.int64(), OverflowError),  # out of range
+        ([128], pa.int8(), pa.ArrowInvalid),
+        ([True], pa.int64(), pa.ArrowTypeError),  # a bool is not an integer to pyarrow
+        ([1], pa.bool_(), pa.ArrowInvalid),
+        ([2**53 + 1], pa.float64(), pa.ArrowInvalid),  # not exactly a double
+        ([3], pa.string(), pa.ArrowTypeError),
+    ],
+)
+def test_pylist_array_leaves_what_it_cannot_hold_to_pa_array(
+    values: list[object], t: pa.DataType, want: type[Exception]
+) -> None:
+    """A value the fast path does not take raises what ``pa.array`` raises (the fleet
+    tables turn that error into a failed row: erl_audit.app.fleet.fit_for_tables)."""
+    with pytest.raises(want):
+        pylist_array(values, t)
+
+
+@pytest.mark.parametrize(
+    ("values", "t", "want"),
+    [([2.0, None], pa.int64(), [2, None]), ([np.int64(7)], pa.int32(), [7])],
+)
+def test_pylist_array_converts_what_pa_array_converts(
+    values: list[object], t: pa.DataType, want: list[object]
+) -> None:
+    assert pylist_array(values, t).to_pylist() == want
+
+
 _KINDS = {
     "int64": (pa.int64(), st.integers(-(2**63), 2**63 - 1)),
     "int32": (pa.int32(), st.integers(-(2**31), 2**31 - 1)),
@@ -37,59 +110,6 @@ _KINDS = {
     "string": (pa.string(), st.text(max_size=12)),
     "timestamp": (pa.timestamp("ns", tz="UTC"), st.integers(-(2**63), 2**63 - 1)),
 }
-
-
-@settings(deadline=None, max_examples=60)
-@given(st.sampled_from(sorted(_KINDS)), st.data())
-def test_arrow_from_values_is_pa_array(name: str, data: st.DataObject) -> None:
-    """Columns with and without nulls (None), of every kind the fleet tables hold, give the
-    array ``pa.array`` gives, nulls in the same slots."""
-    kind, values = _KINDS[name]
-    got_values = data.draw(st.lists(st.one_of(st.none(), values), max_size=40))
-    got = arrow_from_values(got_values, kind)
-    want = pa.array(got_values, type=kind)
-    assert got.type == kind
-    assert got.null_count == want.null_count
-    assert got.is_null().equals(want.is_null())
-    assert _nan_marked(got.to_pylist()) == _nan_marked(want.to_pylist())
-    assert _parquet_bytes(got) == _parquet_bytes(want)  # the fleet tables' files
-
-
-def _nan_marked(values: list[object]) -> list[object]:
-    return ["NaN" if isinstance(v, float) and v != v else v for v in values]
-
-
-def _parquet_bytes(column: pa.Array) -> bytes:
-    import io
-
-    import pyarrow.parquet as pq
-
-    buf = io.BytesIO()
-    pq.write_table(pa.table({"c": column}), buf)
-    return buf.getvalue()
-
-
-@pytest.mark.parametrize(
-    ("values", "kind"),
-    [
-        ([2**31], pa.int32()),  # out of range: pa.array's OverflowError / ArrowInvalid
-        ([1e300], pa.int64()),  # a float in an integer column
-        ([2**53 + 1], pa.float64()),  # an int in a float column: pa.array's conversion
-        ([1, "a"], pa.string()),
-    ],
-)
-def test_arrow_from_values_leaves_conversions_to_pa_array(
-    values: list[object], kind: pa.DataType
-) -> None:
-    """A value not exactly of the column's Python type is pa.array's to convert or refuse:
-    the same error type, or the same array."""
-    try:
-        want: object = pa.array(values, type=kind)
-    except (OverflowError, ValueError, TypeError) as err:
-        with pytest.raises(type(err)):
-            arrow_from_values(values, kind)
-        return
-    assert arrow_from_values(values, kind).equals(want)
 
 
 @settings(deadline=None, max_examples=60)
@@ -115,23 +135,24 @@ def test_numpy_column_is_to_numpy(name: str, data: st.DataObject) -> None:
 
 def test_read_back_imports_no_pandas(tmp_path: Path) -> None:
     """Writing a table of numbers, bools and strings and reading it back as numpy does not
-    import pandas (0.35-0.55 s of a report's start-up)."""
+    import pandas (0.35-0.55 s of a report's start-up) or pyarrow.compute (0.09 s)."""
     import subprocess
     import sys
 
     code = (
         "import sys, numpy as np, pyarrow as pa, pyarrow.parquet as pq\n"
-        "from erl_audit.arrow import arrow_array, arrow_from_values, numpy_column, read_parquet\n"
+        "from erl_audit.arrow import arrow_array, pylist_array, numpy_column, read_parquet\n"
         "t = pa.table({'x': arrow_array(np.arange(3.0)), 'b': arrow_array(np.ones(3, bool)),\n"
-        "              's': arrow_from_values(['a', None, 'c'], pa.string())})\n"
+        "              's': pylist_array(['a', 'é', 'a'], pa.string())})\n"
         f"pq.write_table(t, {str(tmp_path / 't.parquet')!r})\n"
         f"back = read_parquet({str(tmp_path / 't.parquet')!r})\n"
-        "cols = [numpy_column(back.column(n)) for n in ('x', 'b')]\n"
-        "assert cols[0].tolist() == [0.0, 1.0, 2.0] and cols[1].tolist() == [True] * 3\n"
-        "print('pandas' in sys.modules)\n"
+        "x, b, s = (numpy_column(back.column(n)) for n in ('x', 'b', 's'))\n"
+        "assert x.tolist() == [0.0, 1.0, 2.0] and b.tolist() == [True] * 3\n"
+        "assert s.dtype == object and s.tolist() == ['a', 'é', 'a']\n"
+        "print('pandas' in sys.modules, 'pyarrow.compute' in sys.modules)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"
+    assert out.stdout.strip() == "False False"
 
 
 @pytest.mark.parametrize("columns", [None, ["s"], ["x", "s"]])
