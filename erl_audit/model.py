@@ -10,9 +10,9 @@ counted in :attr:`DriveLog.quality`, so that nothing is lost silently.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal, TypeVar, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -24,6 +24,8 @@ from erl_audit import plausibility
 from erl_audit.errors import ChannelSchemaError, InputError, MissingChannelError
 from erl_audit.numbers import count_words
 from erl_audit.sorting import unique
+
+_T = TypeVar("_T")
 
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
@@ -135,7 +137,7 @@ CHANNELS: dict[str, ChannelSpec] = {
 class Table:
     """An immutable table of equal-length numpy columns with an int64 ``t_ns`` column."""
 
-    __slots__ = ("_cols",)
+    __slots__ = ("_cols", "_derived")
 
     def __init__(self, columns: Mapping[str, npt.ArrayLike]) -> None:
         cols = {k: np.asarray(v) for k, v in columns.items()}
@@ -145,6 +147,15 @@ class Table:
         for v in cols.values():
             v.setflags(write=False)
         self._cols = cols
+        self._derived: dict[str, Any] = {}
+
+    def derived(self, key: str, make: Callable[[Table], _T]) -> _T:
+        """``make(self)``, computed on the first call for ``key`` and kept with the table
+        (its columns never change): per-table values that several readers need, such as
+        a signal group's green windows, which every approach to that group reads."""
+        if key not in self._derived:
+            self._derived[key] = make(self)
+        return cast(_T, self._derived[key])
 
     @classmethod
     def from_frame(cls, frame: pd.DataFrame) -> Table:

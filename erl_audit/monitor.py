@@ -7,7 +7,7 @@ loops over ticks or samples in Python (loops run over sensors and approaches onl
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -489,7 +489,17 @@ def _known(a: I64) -> BoolA:
 def green_windows(rows: Table) -> tuple[F64, F64, I64]:
     """Per SPaT message of one group: the green window it announces (start, end; ±inf when
     open or unknown, in ns as float relative to the first message) and the green cycle it
-    refers to (green: this green; yellow: the green that just ended; red: the next)."""
+    refers to (green: this green; yellow: the green that just ended; red: the next).
+    Computed once per group's rows (read-only arrays), however many approaches read it."""
+    return rows.derived("green_windows", _green_windows)
+
+
+def _read_only(*arrays: npt.NDArray[Any]) -> None:
+    for a in arrays:
+        a.setflags(write=False)
+
+
+def _green_windows(rows: Table) -> tuple[F64, F64, I64]:
     t = rows.t_ns
     n = len(t)
     ref = int(t[0])
@@ -542,7 +552,9 @@ def green_windows(rows: Table) -> tuple[F64, F64, I64]:
     g_e[yellow] = tf[np.clip(y_run, 0, None)][yellow]
     cycle = np.where(red, cycles + 1, cycles)
     cycle = np.where(green | yellow | red, cycle, -1)
-    return g_s + ref, g_e + ref, cycle.astype(np.int64)
+    out = g_s + ref, g_e + ref, cycle.astype(np.int64)
+    _read_only(*out)
+    return out
 
 
 def spat_state(
@@ -613,27 +625,35 @@ def spat_state(
     if s_hat is not None and bar is not None:
         eta = ticks + np.round((bar.s_m - s_hat) / np.maximum(u, config.eta_min_speed_mps) * NS)
 
-        def col(name: str) -> I64:
-            c = rows.get(name)
-            return (
-                np.full(len(rows), NO_TIME, dtype=np.int64)
-                if c is None
-                else np.asarray(c, dtype=np.int64)
-            )
-
-        likely, lo, hi = col("likely_end_ns"), col("min_end_ns"), col("max_end_ns")
-        big = float(np.iinfo(np.int64).max)
-        # conservative ends: a green ends no later than its max_end; a red may last to its max_end
-        g_end = np.where(
-            _known(likely), likely, np.where(_known(lo), lo, np.where(_known(hi), hi, big))
-        ).astype(np.float64)
-        r_end = np.where(_known(likely), likely, np.where(_known(hi), hi, big)).astype(np.float64)
+        g_end, r_end = rows.derived("phase_ends", _phase_ends)
         ph = rows["phase"][safe]
         # a stale SPaT says nothing about the phase at the ETA
         green_at_eta = fresh & (
             ((ph == "green") & (eta < g_end[safe])) | ((ph == "red") & (eta >= r_end[safe]))
         )
     return SpatState(phase, timing, stale, green_at_eta, p_start, p_end)
+
+
+def _phase_ends(rows: Table) -> tuple[F64, F64]:
+    """Per SPaT message: the conservative end of its green (no later than its max_end) and
+    of its red (which may last to its max_end), in ns as float; once per group's rows."""
+
+    def col(name: str) -> I64:
+        c = rows.get(name)
+        return (
+            np.full(len(rows), NO_TIME, dtype=np.int64)
+            if c is None
+            else np.asarray(c, dtype=np.int64)
+        )
+
+    likely, lo, hi = col("likely_end_ns"), col("min_end_ns"), col("max_end_ns")
+    big = float(np.iinfo(np.int64).max)
+    g_end = np.where(
+        _known(likely), likely, np.where(_known(lo), lo, np.where(_known(hi), hi, big))
+    ).astype(np.float64)
+    r_end = np.where(_known(likely), likely, np.where(_known(hi), hi, big)).astype(np.float64)
+    _read_only(g_end, r_end)
+    return g_end, r_end
 
 
 def staleness(t_msgs: I64, ticks: I64, config: AuditConfig) -> F64:
