@@ -224,6 +224,11 @@ class _Dense:
         return cls(sg.a[seg_of] + frac[:, None] * sg.d[seg_of], seg_of, h)
 
 
+#: the most cells a grid lists the start of (4 bytes each: 16 MB); a larger grid (a long
+#: diagonal route) finds its cells' entries by binary search
+_MAX_LISTED_CELLS = 1 << 22
+
+
 class _Grid:
     """The segments of the densified points, listed per square cell of side ``g`` (numpy
     only: no spatial-index import at start-up). The 3 × 3 cells around a point p hold
@@ -240,6 +245,12 @@ class _Grid:
         both = unique(self._key(cells[:, 0], cells[:, 1]) * n_seg + dense.seg)
         self.key = both // n_seg  # sorted, one (cell, segment) entry each
         self.seg = (both % n_seg).astype(np.intp)
+        # where each cell's entries begin (cell c: start[c] to start[c + 1]), when the grid
+        # is small enough to list every cell: a lookup instead of two binary searches
+        n_cells = (self.nx + 4) * (self.ny + 4)
+        self.start: npt.NDArray[np.int32] | None = None
+        if n_cells <= _MAX_LISTED_CELLS and len(self.key) < 2**31:
+            self.start = np.searchsorted(self.key, np.arange(n_cells + 1)).astype(np.int32)
 
     def _key(self, ix: npt.NDArray[np.int64], iy: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
         return (ix + 2) * (self.ny + 4) + (iy + 2)
@@ -260,8 +271,12 @@ class _Grid:
         hi = np.empty((n, 9), dtype=np.intp)
         for m, (dx, dy) in enumerate((x, y) for x in (-1, 0, 1) for y in (-1, 0, 1)):
             k = self._key(ix + dx, iy + dy)
-            lo[:, m] = np.searchsorted(self.key, k, side="left")
-            hi[:, m] = np.searchsorted(self.key, k, side="right")
+            if self.start is not None:
+                lo[:, m] = self.start[k]
+                hi[:, m] = self.start[k + 1]
+            else:
+                lo[:, m] = np.searchsorted(self.key, k, side="left")
+                hi[:, m] = np.searchsorted(self.key, k, side="right")
         size = (hi - lo).reshape(-1)
         total = int(size.sum())
         starts = np.concatenate([[0], np.cumsum(size)[:-1]])

@@ -165,3 +165,23 @@ def test_figure_eight_keeps_the_pass_through_the_crossing() -> None:
     # the brute-force nearest does jump here (the reason for continuity)
     ref = brute_project(pts, line)
     assert np.any(np.abs(np.diff(ref.s_m)) > 100.0)
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(2, 2000), st.floats(0.5, 30.0))
+def test_listed_cells_and_binary_search_find_the_same(
+    seed: int, n_vertices: int, step_m: float
+) -> None:
+    """A grid small enough to list its cells' starts looks them up; a larger one searches
+    its sorted keys: both give the same projection, bit for bit."""
+    line = curvy_route(seed, n_vertices - 1, step_m, 0.1)
+    rng = np.random.default_rng(seed)
+    k = rng.integers(0, len(line), 300)
+    pts = np.concatenate([line[k] + rng.normal(0.0, 5.0, (300, 2)), [[np.nan, 0.0]]])
+    listed = routes.project(pts, line)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(routes, "_MAX_LISTED_CELLS", 0)
+        searched = routes.project(pts, line)
+    assert np.array_equal(listed.s_m, searched.s_m, equal_nan=True)
+    assert np.array_equal(listed.lateral_m, searched.lateral_m, equal_nan=True)
+    assert np.array_equal(listed.off_route, searched.off_route)
