@@ -435,8 +435,12 @@ def project(
     segment); on a centerline that crosses itself, ambiguous points near a crossing keep
     the pass of the previous point (see :func:`_continuous`). NaN points give NaN.
     """
+    return _project(xy_m, _Segments.of(line_xy_m), off_route_m)
+
+
+def _project(xy_m: npt.ArrayLike, sg: _Segments, off_route_m: float = OFF_ROUTE_M) -> Projection:
+    """:func:`project` onto the segments of a polyline (derived once for many calls)."""
     pts = np.asarray(xy_m, dtype=np.float64).reshape(-1, 2)
-    sg = _Segments.of(line_xy_m)
     bad: BoolA = ~np.all(np.isfinite(pts), axis=1)
     safe = np.where(bad[:, None], 0.0, pts)
     dense = _Dense.of(sg) if len(pts) > 1 else None
@@ -631,6 +635,7 @@ def parse_route(
     if len(xy) < 2 or not (np.hypot(*np.diff(xy, axis=0).T) > 0).any():
         raise InputError(f"{where}: the centerline needs at least two distinct points.")
     bars = []
+    sg = _Segments.of(xy)  # once for all the stop bars (~0.5 ms each for 12,000 vertices)
     for j, (pt, bprops) in enumerate(points):
         if pt is None:
             s_val = bprops.get("s_m")
@@ -640,7 +645,7 @@ def parse_route(
             continue
         p_alt = float(pt[2]) if len(pt) == 3 else origin[2]
         pe, pn, _ = wgs84_to_enu(pt[1], pt[0], p_alt, origin)
-        proj = project(np.array([[float(pe), float(pn)]]), xy)
+        proj = _project(np.array([[float(pe), float(pn)]]), sg)
         if abs(float(proj.lateral_m[0])) > STOP_BAR_MAX_OFFSET_M:
             raise InputError(
                 f"{where}: stop bar {j} lies {abs(float(proj.lateral_m[0])):.0f} m from the "
