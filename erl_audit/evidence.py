@@ -284,17 +284,25 @@ def _static(ev: Evidence) -> dict[str, Any]:
 
 
 def evidence_table(ev: Evidence) -> pa.Table:
+    return evidence_rows(ev, 0, len(ev.samples)).replace_schema_metadata(evidence_metadata(ev))
+
+
+def evidence_rows(ev: Evidence, start: int, stop: int) -> pa.Table:
+    """Rows ``start`` to ``stop`` of the evidence table, without its schema metadata (the
+    numeric columns are views of the samples; the strings are encoded for these rows)."""
     cols = {}
     for name in EVIDENCE_COLUMNS:
-        v = ev.samples[name]
+        v = ev.samples[name][start:stop]
         cols[name] = string_runs_array(v) if name in ("series", "phase") else arrow_array(v)
-    meta = {
+    return pa.Table.from_arrays(list(cols.values()), names=list(cols))
+
+
+def evidence_metadata(ev: Evidence) -> dict[bytes, bytes]:
+    return {
         b"erl_audit.schema_version": EVIDENCE_SCHEMA_VERSION.encode(),
         b"log_id": ev.log_id.encode(),
         b"erl_audit.evidence": json.dumps(_static(ev), ensure_ascii=False).encode(),
     }
-    table = pa.Table.from_arrays(list(cols.values()), names=list(cols))
-    return table.replace_schema_metadata(meta)
 
 
 def evidence_from_table(table: pa.Table) -> Evidence:

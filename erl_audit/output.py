@@ -20,7 +20,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from erl_audit.arrow import arrow_array
-from erl_audit.evidence import evidence_table
+from erl_audit.evidence import evidence_metadata, evidence_rows
 from erl_audit.result import ApproachResult, AuditResult, DriveMetrics, Finding
 
 #: 2: the rest per DESIGN §6 (the last stop not left again), approach ``number``/``signal``,
@@ -184,10 +184,20 @@ EVIDENCE_ROW_GROUP = 65_536
 
 
 def write_evidence_parquet(result: AuditResult, path: str | Path) -> Path:
+    """``pq.write_table(evidence_table(...), row_group_size=EVIDENCE_ROW_GROUP)``, the same
+    bytes, one row group's rows at a time: the string columns (``series``, ``phase``)
+    exist for one group at once, not for all rows (~20 MB on a 1-hour foreign log)."""
     p = Path(path)
-    pq.write_table(
-        evidence_table(result.evidence), p, compression="zstd", row_group_size=EVIDENCE_ROW_GROUP
-    )
+    ev = result.evidence
+    n = len(ev.samples)
+    step = EVIDENCE_ROW_GROUP
+    first = evidence_rows(ev, 0, step)
+    schema = first.schema.with_metadata(evidence_metadata(ev))
+    with pq.ParquetWriter(p, schema, compression="zstd") as writer:
+        writer.write_table(first, row_group_size=step)
+        del first
+        for start in range(step, n, step):
+            writer.write_table(evidence_rows(ev, start, start + step), row_group_size=step)
     return p
 
 

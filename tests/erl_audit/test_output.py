@@ -4,6 +4,7 @@ the approach's number and audited signal, the integrity tick counts, the stops."
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -71,3 +72,26 @@ def test_approach_number_signal_and_counts() -> None:
     # 10 m/s throughout: no halt, so no stops and no rest
     assert ap["recorded"]["stops"] == []
     assert ap["recorded"]["stopped"] is False
+
+
+@pytest.mark.parametrize("row_group", [1_000, 7, 10**9])
+def test_evidence_written_by_row_groups_is_the_whole_table_written_at_once(
+    row_group: int, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """evidence.parquet written one row group's rows at a time holds the bytes of the whole
+    evidence table written with that row-group size (several groups, a last partial one,
+    a single group)."""
+    import pyarrow.parquet as pq
+
+    from erl_audit import output
+    from erl_audit.evidence import evidence_table
+
+    res = audit(_lead_log(), CFG)
+    assert len(res.evidence.samples) > 2 * 7  # more than one group of 7
+    monkeypatch.setattr(output, "EVIDENCE_ROW_GROUP", row_group)
+    got = output.write_evidence_parquet(res, tmp_path / "by_groups.parquet")
+    want = tmp_path / "whole.parquet"
+    pq.write_table(evidence_table(res.evidence), want, compression="zstd", row_group_size=row_group)
+    assert got.read_bytes() == want.read_bytes()
+    n_groups = -(-len(res.evidence.samples) // row_group)
+    assert pq.ParquetFile(got).metadata.num_row_groups == n_groups
