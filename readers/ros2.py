@@ -38,6 +38,7 @@ from collections.abc import Callable
 
 import numpy as np
 import numpy.typing as npt
+from numpy.lib.stride_tricks import as_strided
 
 from readers import plugin
 from readers.plugin import SKIPPED_KEY, ChannelDecoder, Columns, McapChannel
@@ -185,8 +186,15 @@ class _Batch:
         pos = self._pos(rel, width)
         if len(self.buf) < width:
             return np.zeros(self.n, dtype=dtype)
-        ar = _AR8 if width == 8 else _AR4 if width == 4 else np.arange(width, dtype=np.int64)
-        raw = self.buf[pos[:, None] + ar]
+        step = int(pos[1] - pos[0]) if self.n > 1 else 0
+        if step > 0 and bool((np.diff(pos) == step).all()):
+            # messages of one size: the field is every step-th byte run, a strided view
+            # (each position is in the buffer, so the last one and its width are too)
+            rows = as_strided(self.buf[int(pos[0]) :], (self.n, width), (step, 1))
+            raw = rows.copy()
+        else:
+            ar = _AR8 if width == 8 else _AR4 if width == 4 else np.arange(width, dtype=np.int64)
+            raw = self.buf[pos[:, None] + ar]
         out: npt.NDArray[np.generic] = raw.view(dtype).reshape(self.n)
         return out
 

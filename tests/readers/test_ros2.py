@@ -155,8 +155,14 @@ def test_navsatfix_round_trip(tmp_path: Path) -> None:
     assert g["t_ns"][3] == T0 + 301_000_000
 
 
-def test_odometry_round_trip(tmp_path: Path) -> None:
+@pytest.mark.parametrize("one_size", [False, True])
+def test_odometry_round_trip(tmp_path: Path, one_size: bool) -> None:
+    """Messages of varying sizes (fields gathered by offset) and of one size (fields read
+    as a strided view) decode alike."""
     msgs = odoms(30)
+    if one_size:
+        for m in msgs:
+            m["child_frame_id"] = "base_link"
     p = write_ros2(tmp_path / "o.mcap", {"/odom": ("nav_msgs/msg/Odometry", msgs)})
     o = _content(p).columns["odometry"]
     np.testing.assert_array_equal(o["speed_mps"], [10.0 + 0.5 * i for i in range(30)])
