@@ -365,7 +365,7 @@ def _drop_time_outliers(tables: dict[str, Table], issues: list[QualityIssue]) ->
     """
     if not tables:
         return tables
-    t_all = np.sort(np.concatenate([t.t_ns for t in tables.values()]))
+    t_all = np.sort(np.concatenate([t.t_ns for t in tables.values()]), kind="stable")  # merges runs
     t_all = t_all[(t_all >= -MAX_PLAUSIBLE_NS) & (t_all <= MAX_PLAUSIBLE_NS)]
     lo = t_all[:1]
     hi = t_all[-1:]

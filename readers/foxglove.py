@@ -98,9 +98,18 @@ def _json_rows(payloads: list[bytes]) -> list[Mapping[str, Any]]:
     return rows
 
 
-def _cov(r: Mapping[str, Any], i: int) -> float:
-    c = r.get("position_covariance")
-    return _f(c[i]) if isinstance(c, list) and len(c) == 9 else float("nan")
+def _floats(values: list[Any]) -> list[float]:
+    """``_f`` of every value; the values themselves when all are floats (JSON numbers with
+    a fraction or exponent, the usual case: no call per value)."""
+    if all(type(v) is float for v in values):
+        return values
+    return [_f(v) for v in values]
+
+
+def _cov(rows: list[Mapping[str, Any]], i: int) -> list[float]:
+    """Element ``i`` of each row's 3 x 3 position covariance (NaN without one)."""
+    covs = [r.get("position_covariance") for r in rows]
+    return _floats([c[i] if isinstance(c, list) and len(c) == 9 else None for c in covs])
 
 
 def _cov_type(r: Mapping[str, Any]) -> int:
@@ -116,11 +125,11 @@ def decode_location_fix_json(payloads: list[bytes], t_ns: I64) -> Columns:
     return location_fix_columns(
         t_ns,
         [_stamp(r.get("timestamp")) for r in rows],
-        [_f(r.get("latitude")) for r in rows],
-        [_f(r.get("longitude")) for r in rows],
-        [_f(r.get("altitude")) for r in rows],
-        [_cov(r, 0) for r in rows],
-        [_cov(r, 4) for r in rows],
+        _floats([r.get("latitude") for r in rows]),
+        _floats([r.get("longitude") for r in rows]),
+        _floats([r.get("altitude") for r in rows]),
+        _cov(rows, 0),
+        _cov(rows, 4),
         [_cov_type(r) for r in rows],
     )
 

@@ -105,3 +105,43 @@ def test_json_round_trip(tmp_path: Path) -> None:
     assert origin == (37.0, -122.0, 3.0)
     assert cols["gnss"]["y_m"][1] == pytest.approx(1.1099, abs=0.01)  # 1e-5 deg of latitude
     assert [q.count for q in content.quality if q.kind == "skipped"] == [1]
+
+
+def test_location_fix_json_numbers_of_every_kind() -> None:
+    """Floats, integers, and what is not a number (a bool, a string, null, a missing field,
+    a covariance of the wrong length) in one batch: floats and integers are their values,
+    the rest NaN (by hand)."""
+    import math
+
+    import numpy as np
+
+    from readers.foxglove import decode_location_fix_json
+
+    msgs = [
+        {
+            "latitude": 48.5,
+            "longitude": 11,
+            "altitude": 500.25,
+            "position_covariance": [4.0, 0, 0, 0, 9, 0, 0, 0, 16.0],
+            "position_covariance_type": 2,
+        },
+        {
+            "latitude": True,
+            "longitude": "11.0",
+            "altitude": None,
+            "position_covariance": [1.0, 0.0],
+            "position_covariance_type": 2,
+        },
+        {
+            "longitude": 11.5,
+            "position_covariance": [False, 0, 0, 0, 1.0, 0, 0, 0, 1.0],
+            "position_covariance_type": 2,
+        },
+    ]
+    cols = decode_location_fix_json([orjson.dumps(m) for m in msgs], np.arange(3, dtype=np.int64))
+    assert repr(cols["lat_deg"].tolist()) == "[48.5, nan, nan]"
+    assert repr(cols["lon_deg"].tolist()) == "[11.0, nan, 11.5]"
+    assert repr(cols["alt_m"].tolist()) == "[500.25, nan, nan]"
+    # h_acc = sqrt((var_e + var_n) / 2): sqrt(6.5); no covariance; NaN east variance
+    assert repr(cols["h_acc_m"].tolist()) == f"[{math.sqrt(6.5)!r}, nan, nan]"
+    assert cols["valid"].tolist() == [True, False, False]
