@@ -224,6 +224,11 @@ class _Dense:
         return cls(sg.a[seg_of] + frac[:, None] * sg.d[seg_of], seg_of, h)
 
 
+#: the most cells a grid lists the start of (4 bytes each: 16 MB); a larger grid (a long
+#: diagonal route) finds its cells' entries by binary search
+_MAX_LISTED_CELLS = 1 << 22
+
+
 class _Grid:
     """The segments of the densified points, listed per square cell of side ``g`` (numpy
     only: no spatial-index import at start-up). The 3 × 3 cells around a point p hold
@@ -240,6 +245,12 @@ class _Grid:
         both = unique(self._key(cells[:, 0], cells[:, 1]) * n_seg + dense.seg)
         self.key = both // n_seg  # sorted, one (cell, segment) entry each
         self.seg = (both % n_seg).astype(np.intp)
+        # where each cell's entries begin (cell c: start[c] to start[c + 1]), when the grid
+        # is small enough to list every cell: a lookup instead of two binary searches
+        n_cells = (self.nx + 4) * (self.ny + 4)
+        self.start: npt.NDArray[np.int32] | None = None
+        if n_cells <= _MAX_LISTED_CELLS and len(self.key) < 2**31:
+            self.start = np.searchsorted(self.key, np.arange(n_cells + 1)).astype(np.int32)
 
     def _key(self, ix: npt.NDArray[np.int64], iy: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
         return (ix + 2) * (self.ny + 4) + (iy + 2)
@@ -260,8 +271,12 @@ class _Grid:
         hi = np.empty((n, 9), dtype=np.intp)
         for m, (dx, dy) in enumerate((x, y) for x in (-1, 0, 1) for y in (-1, 0, 1)):
             k = self._key(ix + dx, iy + dy)
-            lo[:, m] = np.searchsorted(self.key, k, side="left")
-            hi[:, m] = np.searchsorted(self.key, k, side="right")
+            if self.start is not None:
+                lo[:, m] = self.start[k]
+                hi[:, m] = self.start[k + 1]
+            else:
+                lo[:, m] = np.searchsorted(self.key, k, side="left")
+                hi[:, m] = np.searchsorted(self.key, k, side="right")
         size = (hi - lo).reshape(-1)
         total = int(size.sum())
         starts = np.concatenate([[0], np.cumsum(size)[:-1]])
@@ -420,8 +435,12 @@ def project(
     segment); on a centerline that crosses itself, ambiguous points near a crossing keep
     the pass of the previous point (see :func:`_continuous`). NaN points give NaN.
     """
+    return _project(xy_m, _Segments.of(line_xy_m), off_route_m)
+
+
+def _project(xy_m: npt.ArrayLike, sg: _Segments, off_route_m: float = OFF_ROUTE_M) -> Projection:
+    """:func:`project` onto the segments of a polyline (derived once for many calls)."""
     pts = np.asarray(xy_m, dtype=np.float64).reshape(-1, 2)
-    sg = _Segments.of(line_xy_m)
     bad: BoolA = ~np.all(np.isfinite(pts), axis=1)
     safe = np.where(bad[:, None], 0.0, pts)
     dense = _Dense.of(sg) if len(pts) > 1 else None
@@ -616,6 +635,7 @@ def parse_route(
     if len(xy) < 2 or not (np.hypot(*np.diff(xy, axis=0).T) > 0).any():
         raise InputError(f"{where}: the centerline needs at least two distinct points.")
     bars = []
+    sg = _Segments.of(xy)  # once for all the stop bars (~0.5 ms each for 12,000 vertices)
     for j, (pt, bprops) in enumerate(points):
         if pt is None:
             s_val = bprops.get("s_m")
@@ -625,7 +645,7 @@ def parse_route(
             continue
         p_alt = float(pt[2]) if len(pt) == 3 else origin[2]
         pe, pn, _ = wgs84_to_enu(pt[1], pt[0], p_alt, origin)
-        proj = project(np.array([[float(pe), float(pn)]]), xy)
+        proj = _project(np.array([[float(pe), float(pn)]]), sg)
         if abs(float(proj.lateral_m[0])) > STOP_BAR_MAX_OFFSET_M:
             raise InputError(
                 f"{where}: stop bar {j} lies {abs(float(proj.lateral_m[0])):.0f} m from the "
