@@ -168,9 +168,36 @@ def same_outputs(a: Path, b: Path) -> list[str]:
     return differ
 
 
-def whole(rounds: int, methods: list[str], before: str | None = None) -> list[str]:
+LONG_LOGS, LONG_S = 12, 600.0  # --fleet long: twelve 10-minute drives
+
+
+def make_long_fleet(folder: Path) -> list[Path]:
+    """Twelve 10-minute native drives (``generate.drive_log``, seeds 1-12): a fleet whose
+    logs carry more work each than the 30-second sample logs."""
+    import generate
+
+    paths = []
+    for k in range(1, LONG_LOGS + 1):
+        paths.append(
+            generate.write_native(
+                generate.drive_log(LONG_S, seed=k), folder / f"drive_{k:02d}.mcap"
+            )
+        )
+    return paths
+
+
+def whole(
+    rounds: int, methods: list[str], before: str | None = None, fleet: str = "sample"
+) -> list[str]:
+    from whole import tree_at
+
+    what = (
+        f"the {N_LOGS} sample logs"
+        if fleet == "sample"
+        else f"{LONG_LOGS} drives of {LONG_S / 60:.0f} min"
+    )
     lines = [
-        f"Whole `erl-audit audit -j N --force` processes over the {N_LOGS} logs, default "
+        f"Whole `erl-audit audit -j N --force` processes over {what}, default "
         f"outputs, alternating, {rounds} round(s); CPU from getrusage in each process; "
         "serial = spawn → first job + last job → exit (wall); idle estimate = driver CPU "
         "outside the pool + worker start-up + the workers' CPU / N.",
@@ -184,15 +211,10 @@ def whole(rounds: int, methods: list[str], before: str | None = None) -> list[st
         root = Path(tmp)
         src = root / "fleet"
         src.mkdir()
-        make_fleet(src)
+        (make_fleet if fleet == "sample" else make_long_fleet)(src)
         tree = None
         if before:
-            tree = root / "before"
-            tree.mkdir()
-            archive = subprocess.run(
-                ["git", "archive", before], cwd=HERE.parent, capture_output=True, check=True
-            ).stdout
-            subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+            tree = tree_at(before, root)
             methods = [*methods, "before"]
         for code in (HERE.parent, *([tree] if tree else [])):
             packages = [str(code / p) for p in ("erl_audit", "readers", "reports")]
@@ -260,9 +282,15 @@ def main() -> None:
         help="--whole: comma-separated start methods to compare (default: the executor's)",
     )
     ap.add_argument("--before", help="--whole: also the code at this git ref ('before')")
+    ap.add_argument(
+        "--fleet",
+        choices=("sample", "long"),
+        default="sample",
+        help="--whole: the 40 sample logs, or twelve 10-minute drives",
+    )
     ns = ap.parse_args()
     if ns.whole:
-        print("\n".join(whole(ns.rounds, ns.start_methods.split(","), ns.before)))
+        print("\n".join(whole(ns.rounds, ns.start_methods.split(","), ns.before, ns.fleet)))
         return
     lines = [
         "## Fleet",

@@ -124,8 +124,32 @@ class Evidence:
         cols = self.columns.get(name)
         if cols is None:
             return None
-        rows = np.asarray(self.samples["series"]) == name
+        rows = self.samples.derived("series_rows", _series_rows).get(name)
+        if rows is None:  # a series in several blocks (not as build_evidence writes them)
+            rows = np.asarray(self.samples["series"]) == name
         return Table({"t_ns": self.samples.t_ns[rows], **{c: self.samples[c][rows] for c in cols}})
+
+
+def _series_rows(samples: Table) -> dict[str, slice]:
+    """The rows of each series that lies in one block of consecutive rows (as
+    :func:`build_evidence` writes them): one pass over the ``series`` column for every
+    :meth:`Evidence.get`, instead of comparing all its rows (600k objects on a 1-hour log)
+    once per series asked for."""
+    series = np.asarray(samples["series"])
+    if not len(series):
+        return {}
+    head = np.flatnonzero(np.concatenate([[True], series[1:] != series[:-1]]))
+    names = series[head].tolist()
+    ends = [*head[1:].tolist(), len(series)]
+    blocks: dict[str, slice] = {}
+    seen: set[str] = set()
+    for name, a, b in zip(names, head.tolist(), ends, strict=True):
+        if name in seen:  # in two blocks: Evidence.get compares the rows instead
+            blocks.pop(name, None)
+        else:
+            seen.add(name)
+            blocks[name] = slice(a, b)
+    return blocks
 
 
 def _fill(name: str, n: int) -> npt.NDArray[Any]:

@@ -94,3 +94,25 @@ def test_evidence_keeps_the_audited_signal_group_only() -> None:
     assert rows is not None and len(rows) == len(t1)
     assert set(np.asarray(rows["signal_group"]).tolist()) == {1}
     assert set(np.asarray(rows["phase"]).tolist()) == {"green"}
+
+
+def test_get_takes_a_series_block_or_its_scattered_rows() -> None:
+    """A series in one block of rows (as the evidence is built) and one whose rows are
+    scattered (a hand-made table) give the same rows as comparing every row's series."""
+    from dataclasses import replace
+
+    from erl_audit.model import Table
+
+    ev = audit(_lead_log()).evidence  # type: ignore[arg-type]
+    names = np.asarray(ev.samples["series"])
+    order = np.argsort(np.arange(len(names)) % 2, kind="stable")  # even rows first, then odd
+    shuffled = replace(
+        ev, samples=Table({c: np.asarray(ev.samples[c])[order] for c in ev.samples.names})
+    )
+    for e in (ev, shuffled):
+        for name in ev.columns:
+            got = e.get(name)
+            want = np.asarray(e.samples["series"]) == name
+            assert got is not None and len(got) == int(want.sum()) > 0, name
+            np.testing.assert_array_equal(np.asarray(got.t_ns), np.asarray(e.samples.t_ns)[want])
+    assert ev.get("no such series") is None
