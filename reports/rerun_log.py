@@ -563,7 +563,7 @@ def _map_tracks(result: AuditResult) -> _MapTracks:
         elif origin_ok:
             xy = _local_xy(result, table)
             if xy is not None:
-                geo[name] = _Track(table.t_ns, _enu_to_geo(result, xy))
+                geo[name] = _geo_thinned(result, _Track(table.t_ns, xy), start, period)
     if geo:
         return "geo", {k: _thin(v, start, period) for k, v in geo.items()}
     local: dict[str, _Track] = {}
@@ -572,6 +572,18 @@ def _map_tracks(result: AuditResult) -> _MapTracks:
         if xy is not None:
             local[name] = _thin(_Track(table.t_ns, xy), start, period)
     return "local", local
+
+
+def _geo_thinned(result: AuditResult, local: _Track, start_ns: int, period_ns: int) -> _Track:
+    """The local track in latitude and longitude, converted only at the points the map
+    keeps (:func:`_thin` of the local track: one a tick of 50 Hz GNSS, a fifth of the
+    conversions); should a kept point convert to no finite position, every point is
+    converted and thinned after, as the map's rule says."""
+    kept = _thin(local, start_ns, period_ns)
+    ll = _enu_to_geo(result, kept.pts)
+    if np.isfinite(ll).all():
+        return _Track(kept.t_ns, ll)
+    return _Track(local.t_ns, _enu_to_geo(result, local.pts))
 
 
 def _thin(track: _Track, start_ns: int, period_ns: int) -> _Track:
