@@ -13,15 +13,33 @@ __all__ = ["arrow_array", "numpy_column", "pylist_array", "read_parquet", "strin
 
 
 def read_parquet(
-    source: str | PathLike[str] | IO[bytes], columns: Sequence[str] | None = None
+    source: str | PathLike[str] | IO[bytes],
+    columns: Sequence[str] | None = None,
+    *,
+    strings_as_dictionary: bool = False,
 ) -> pa.Table:
     """The table of one Parquet file (``columns`` of it, or all), as ``pq.read_table`` reads
     it. Through ``pq.ParquetFile``: ``pq.read_table`` imports ``pyarrow.dataset``, whose
-    import pulls in pandas (0.35-0.55 s) though no artifact needs it."""
+    import pulls in pandas (0.35-0.55 s) though no artifact needs it.
+
+    ``strings_as_dictionary``: string columns come as the dictionary arrays they are stored
+    as (each distinct string once a row group), for :func:`numpy_column` to expand: a
+    1-hour log's evidence reads in 0.07 s CPU instead of 0.17 s."""
     import pyarrow.parquet as pq
 
+    wanted = list(columns) if columns is not None else None
     with pq.ParquetFile(source) as f:
-        return f.read(columns=list(columns) if columns is not None else None)
+        if not strings_as_dictionary:
+            return f.read(columns=wanted)
+        strings = [
+            c.name
+            for c in f.schema_arrow
+            if pa.types.is_string(c.type) or pa.types.is_large_string(c.type)
+        ]
+    if hasattr(source, "seek"):
+        source.seek(0)
+    with pq.ParquetFile(source, read_dictionary=strings) as f:
+        return f.read(columns=wanted)
 
 
 def arrow_array(values: Any) -> pa.Array:
@@ -143,6 +161,10 @@ def numpy_column(column: pa.Array | pa.ChunkedArray) -> np.ndarray:
     """
     chunks = column.chunks if isinstance(column, pa.ChunkedArray) else [column]
     kind = column.type
+    if pa.types.is_dictionary(kind) and (
+        pa.types.is_string(kind.value_type) or pa.types.is_large_string(kind.value_type)
+    ):
+        kind = kind.value_type  # expanded below: one str a distinct value of a chunk
     if not all(c.null_count == 0 for c in chunks) or not (
         pa.types.is_integer(kind)
         or pa.types.is_floating(kind)
@@ -159,6 +181,9 @@ def numpy_column(column: pa.Array | pa.ChunkedArray) -> np.ndarray:
 
 def _chunk_values(chunk: pa.Array) -> np.ndarray:
     n, off = len(chunk), chunk.offset
+    if pa.types.is_dictionary(chunk.type):
+        words = np.array(chunk.dictionary.to_pylist(), dtype=object)
+        return words[_chunk_values(chunk.indices)]  # type: ignore[no-any-return]
     if pa.types.is_boolean(chunk.type):
         bits = np.frombuffer(chunk.buffers()[1], dtype=np.uint8)
         return np.unpackbits(bits, count=off + n, bitorder="little")[off:].astype(bool)

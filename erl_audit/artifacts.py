@@ -143,7 +143,7 @@ def result_from(doc: dict[str, Any], timeline: pa.Table, evidence: pa.Table) -> 
 def _parquet_bytes(table: pa.Table) -> pa.Table:
     buf = io.BytesIO()
     pq.write_table(table, buf, compression="zstd")
-    return read_parquet(io.BytesIO(buf.getvalue()))
+    return read_parquet(io.BytesIO(buf.getvalue()), strings_as_dictionary=True)
 
 
 def roundtrip(result: AuditResult) -> AuditResult:
@@ -169,8 +169,8 @@ def load_result(folder: str | Path) -> AuditResult:
         doc = json.loads((root / "audit.json").read_text(encoding="utf-8"))
         return result_from(
             doc,
-            read_parquet(root / "timeline.parquet"),
-            read_parquet(root / "evidence.parquet"),
+            read_parquet(root / "timeline.parquet", strings_as_dictionary=True),
+            read_parquet(root / "evidence.parquet", strings_as_dictionary=True),
         )
     except (OSError, ValueError, KeyError, TypeError, pa.ArrowException) as err:
         raise InputError(f"The audit in {str(root)!r} cannot be read ({err}).") from None

@@ -169,3 +169,28 @@ def test_read_parquet_is_read_table(tmp_path: Path, columns: list[str] | None) -
     want = pq.read_table(tmp_path / "t.parquet", columns=columns)
     assert got.equals(want, check_metadata=True)
     assert got.column_names == (columns or ["x", "s"])
+
+
+@settings(deadline=None, max_examples=40)
+@given(st.lists(st.sampled_from(["gnss", "lidar", "", "grün"]), max_size=50), st.integers(1, 7))
+def test_strings_read_as_dictionary_expand_to_the_plain_strings(
+    values: list[str], row_group: int
+) -> None:
+    """A string column read back as the dictionaries Parquet stores (one a row group)
+    expands to the strings ``to_numpy`` gives of the plain column."""
+    import io
+
+    import pyarrow.parquet as pq
+
+    buf = io.BytesIO()
+    pq.write_table(
+        pa.table({"s": pa.array(values, type=pa.string())}), buf, row_group_size=row_group
+    )
+    buf.seek(0)
+    coded = read_parquet(buf, strings_as_dictionary=True)
+    buf.seek(0)
+    plain = read_parquet(buf)
+    assert pa.types.is_dictionary(coded.column("s").type)
+    got, want = numpy_column(coded.column("s")), plain.column("s").to_numpy(zero_copy_only=False)
+    assert got.dtype == want.dtype == object
+    assert got.tolist() == want.tolist() == values
