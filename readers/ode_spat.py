@@ -43,7 +43,7 @@ from collections.abc import Callable, Mapping
 from itertools import chain
 from operator import attrgetter, itemgetter
 from pathlib import Path
-from typing import Annotated, Any, cast
+from typing import Annotated, Any, NamedTuple, cast
 
 import msgspec
 import numpy as np
@@ -327,9 +327,12 @@ def decode_ode_messages(
     return cols, skipped, ids
 
 
-#: Messages decoded at once: bounds the memory of the decoded JSON while keeping the
-#: screen of :func:`readers._json_partial.safe` one pass over the sub-batch.
+#: Messages decoded at once: bounds the memory of the decoded JSON.
 SUB_BATCH = 2048
+#: Messages decoded and walked together (:func:`_walk`): the structs just decoded are
+#: still in the CPU cache when the walk reads them (walking 2,048 decoded messages at once
+#: took about twice as long); the columns are then built once per sub-batch.
+CHUNK = 128
 
 #: ints in the range in which the walk keeps them as they are (beyond it: the full parse)
 _INT = Annotated[int, msgspec.Meta(gt=-(1 << 62), lt=1 << 62)]
@@ -430,11 +433,17 @@ def _per_intersection(msgs: list[_Message], n_inter: I64) -> list[Any]:
 
 
 def _ref_times(inters: list[_Intersection], data_ts: Callable[[], list[Any]], log_t: I64) -> I64:
-    """The reference time of each intersection (its moy/timeStamp, else the log time and
-    ``data_ts()``, the data.timeStamp of each), as :func:`decode_ode_messages` computes it;
-    vectorized when moy and timeStamp are ints."""
+    """The reference time of each intersection (see :func:`_ref_times_of`)."""
     moy_raw = list(map(attrgetter("moy"), inters))
-    ms_raw = list(map(attrgetter("timeStamp"), inters))
+    return _ref_times_of(moy_raw, list(map(attrgetter("timeStamp"), inters)), data_ts, log_t)
+
+
+def _ref_times_of(
+    moy_raw: list[Any], ms_raw: list[Any], data_ts: Callable[[], list[Any]], log_t: I64
+) -> I64:
+    """The reference time of each intersection of moy ``moy_raw`` and timeStamp ``ms_raw``
+    (else the log time and ``data_ts()``, the data.timeStamp of each), as
+    :func:`decode_ode_messages` computes it; vectorized when moy and timeStamp are ints."""
     bounds = _year_bounds(log_t)
     if bounds is not None and {type(v) for v in moy_raw + ms_raw} == {int}:
         moy, ms = np.array(moy_raw, dtype=np.int64), np.array(ms_raw, dtype=np.int64)
@@ -455,41 +464,93 @@ def _ref_times(inters: list[_Intersection], data_ts: Callable[[], list[Any]], lo
     return np.array(out, dtype=np.int64)
 
 
-def _canonical_rows(msgs: list[_Message], t_ns: I64) -> tuple[Columns, I64]:
-    """The rows of messages in the canonical layout, column by column (C-level maps over
-    the intersections and movements); also each message's row count."""
+class _Walk(NamedTuple):
+    """What the rows need from a chunk of messages in the canonical layout: per message
+    its intersection count; per intersection its moy, timeStamp, data.timeStamp (None
+    where moy is an int: not read then) and movement count; per movement its signal
+    group, phase code and TimeMarks (a null one unknown)."""
+
+    n_inter: I64
+    moy: list[Any]
+    ms: list[Any]
+    data_ts: list[Any]
+    n_mv: I64
+    groups: I64
+    codes: I64
+    marks: tuple[I64, I64, I64]
+
+
+def _walk(msgs: list[_Message]) -> _Walk:
+    """:class:`_Walk` of decoded messages, by C-level maps over their intersections and
+    movements (read while the structs just decoded are still in the CPU cache)."""
     lists = list(map(_intersections_of, msgs))
     n_inter = np.fromiter(map(len, lists), np.int64, len(lists))
     inters = list(chain.from_iterable(lists))
-    log_i = np.repeat(t_ns, n_inter)
-    ref_i = _ref_times(inters, lambda: _per_intersection(msgs, n_inter), log_i)
+    moy = list(map(attrgetter("moy"), inters))
+    if all(type(m) is int for m in moy):
+        data_ts: list[Any] = [None] * len(inters)
+    else:
+        data_ts = _per_intersection(msgs, n_inter)
     mv_lists = list(map(_movements_of, inters))
-    counts = np.fromiter(map(len, mv_lists), np.int64, len(mv_lists))
     mvs = list(chain.from_iterable(mv_lists))
+    n = len(mvs)
     events = list(map(itemgetter(0), map(_events_of, mvs)))
-    ref = np.repeat(ref_i, counts)
-    tms = []
-    for get in _MARKS:  # a null TimeMark is unknown
-        marks = list(map(get, events))
-        tms.append(np.fromiter(map(_NULL_MARK.get, marks, marks), np.int64, len(marks)))
-    codes = np.fromiter(
-        map(_PHASE_CODE.__getitem__, map(attrgetter("eventState"), events)), np.int64, len(mvs)
+    marks = []
+    for get in _MARKS:
+        got = list(map(get, events))
+        marks.append(np.fromiter(map(_NULL_MARK.get, got, got), np.int64, n))
+    states = map(attrgetter("eventState"), events)
+    return _Walk(
+        n_inter=n_inter,
+        moy=moy,
+        ms=list(map(attrgetter("timeStamp"), inters)),
+        data_ts=data_ts,
+        n_mv=np.fromiter(map(len, mv_lists), np.int64, len(mv_lists)),
+        groups=np.fromiter(map(attrgetter("signalGroup"), mvs), np.int64, n),
+        codes=np.fromiter(map(_PHASE_CODE.__getitem__, states), np.int64, n),
+        marks=(marks[0], marks[1], marks[2]),
     )
+
+
+def _canonical_rows(msgs: list[_Message], t_ns: I64) -> tuple[Columns, I64]:
+    """The rows of messages in the canonical layout; also each message's row count."""
+    return _walk_rows([_walk(msgs)], t_ns)
+
+
+def _walk_rows(walks: list[_Walk], t_ns: I64) -> tuple[Columns, I64]:
+    """The rows of the messages of ``walks`` (in order; at log times ``t_ns``), column by
+    column; also each message's row count."""
+
+    def cat(arrays: list[I64]) -> I64:
+        return np.concatenate(arrays) if arrays else np.zeros(0, dtype=np.int64)
+
+    n_inter = cat([w.n_inter for w in walks])
+    counts = cat([w.n_mv for w in walks])
+    log_i = np.repeat(t_ns, n_inter)
+    ref_i = _ref_times_of(
+        list(chain.from_iterable(w.moy for w in walks)),
+        list(chain.from_iterable(w.ms for w in walks)),
+        lambda: list(chain.from_iterable(w.data_ts for w in walks)),
+        log_i,
+    )
+    ref = np.repeat(ref_i, counts)
+    codes = cat([w.codes for w in walks])
     if len(codes):
         width = max(len(_PHASE_NAMES[c]) for c in np.unique(codes).tolist())
         phase = np.array(_PHASE_NAMES, dtype=f"<U{width}")[codes]
     else:
         phase = np.zeros(0, dtype="<U7")
+    ends = [timemark_to_ns(cat([w.marks[k] for w in walks]), ref) for k in range(3)]
     cols: Columns = {
         "t_ns": np.repeat(log_i, counts),
-        "signal_group": np.array(list(map(attrgetter("signalGroup"), mvs)), dtype=np.int64),
+        "signal_group": cat([w.groups for w in walks]),
         "phase": phase,
-        "min_end_ns": timemark_to_ns(tms[0], ref),
-        "max_end_ns": timemark_to_ns(tms[1], ref),
-        "likely_end_ns": timemark_to_ns(tms[2], ref),
+        "min_end_ns": ends[0],
+        "max_end_ns": ends[1],
+        "likely_end_ns": ends[2],
     }
-    msg_of = np.repeat(np.arange(len(msgs)), n_inter)
-    per_msg = np.bincount(msg_of, weights=counts, minlength=len(msgs)).astype(np.int64)
+    msg_of = np.repeat(np.arange(len(t_ns)), n_inter)
+    per_msg = np.bincount(msg_of, weights=counts, minlength=len(t_ns)).astype(np.int64)
     return cols, per_msg
 
 
@@ -539,13 +600,20 @@ def _decode_batch(payloads: list[bytes], t_ns: I64) -> Columns:
 
 
 def _decode_sub(payloads: list[bytes], t_ns: I64) -> tuple[Columns, int]:
-    decoded, rest = decode_partial(_decode_canonical, payloads)
+    walks: list[_Walk] = []
+    rest: list[int] = []
+    for i in range(0, len(payloads), CHUNK):
+        decoded, rest_c = decode_partial(_decode_canonical, payloads[i : i + CHUNK])
+        if rest_c:
+            rest += [i + k for k in rest_c]
+            decoded = [m for m in decoded if m is not None]
+        walks.append(_walk(cast(list[_Message], decoded)))
     if not rest:
-        cols, per_msg = _canonical_rows(cast(list[_Message], decoded), t_ns)
+        cols, per_msg = _walk_rows(walks, t_ns)
         return cols, int(np.count_nonzero(per_msg == 0))
-    fast = [i for i, m in enumerate(decoded) if m is not None]
-    cols, per_msg = _canonical_rows([cast(_Message, decoded[i]) for i in fast], t_ns[fast])
-    fast_rows = np.repeat(np.array(fast, dtype=np.int64), per_msg)
+    fast = np.setdiff1d(np.arange(len(payloads)), rest)
+    cols, per_msg = _walk_rows(walks, t_ns[fast])
+    fast_rows = np.repeat(fast, per_msg)
     slow, lost, slow_rows = _full_parse([payloads[i] for i in rest], t_ns[rest])
     slow_rows = np.array(rest, dtype=np.int64)[slow_rows]
     empty = int(np.count_nonzero(per_msg == 0))
