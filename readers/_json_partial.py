@@ -50,15 +50,16 @@ _MAX_BRACKETS = 1000
 
 def _big_exponent(tr: bytes) -> bool:
     """A number token (a delimiter or the start, then a mantissa) with an exponent of 3+
-    characters in translated text (see _TABLE)."""
-    i = tr.find(_EXPONENT)
+    characters in translated text (see _TABLE). Searched from the end: ``rfind`` skips
+    through this text faster than ``find`` (it meets a rare 'e' first, not a '0')."""
+    i = tr.rfind(_EXPONENT)
     while i >= 0:
         j = i - 1
         while j >= 0 and tr[j] == 0x30:  # '0'
             j -= 1
         if j < i - 1 and (j < 0 or tr[j] == 0x20):  # ' '
             return True
-        i = tr.find(_EXPONENT, i + 1)
+        i = tr.rfind(_EXPONENT, 0, i + len(_EXPONENT) - 1)  # those starting before i
     return False
 
 
@@ -66,7 +67,7 @@ def _safe_one(p: bytes, count: bool) -> bool:
     if not p.isascii():
         return False
     tr = p.translate(_TRANSLATE)
-    if _LONG_RUN in tr or (_EXPONENT in tr and _big_exponent(tr)):
+    if _LONG_RUN in tr or _big_exponent(tr):
         return False
     return count or p.count(b"[") + p.count(b"{") < _MAX_BRACKETS
 

@@ -365,7 +365,6 @@ class _States(msgspec.Struct, gc=False):
 
 class _Intersection(msgspec.Struct, gc=False):
     states: _States
-    id: Any = None
     moy: Any = None
     timeStamp: Any = None
 
@@ -395,7 +394,7 @@ _decode_canonical = msgspec.json.Decoder(_Message).decode
 _intersections_of = attrgetter("payload.data.intersectionStateList.intersectionStatelist")
 _movements_of = attrgetter("states.movementList")
 _events_of = attrgetter("state_time_speed.movementEventList")
-_MARKS = tuple(attrgetter(f"timing.{k}") for k in ("minEndTime", "maxEndTime", "likelyTime"))
+_MARKS = tuple(map(attrgetter, ("minEndTime", "maxEndTime", "likelyTime")))
 _PHASE_NAMES = ("red", "green", "yellow", "dark", "unknown")
 
 
@@ -495,9 +494,10 @@ def _walk(msgs: list[_Message]) -> _Walk:
     mvs = list(chain.from_iterable(mv_lists))
     n = len(mvs)
     events = list(map(itemgetter(0), map(_events_of, mvs)))
+    timings = list(map(attrgetter("timing"), events))
     marks = []
     for get in _MARKS:
-        got = list(map(get, events))
+        got = list(map(get, timings))
         marks.append(np.fromiter(map(_NULL_MARK.get, got, got), np.int64, n))
     states = map(attrgetter("eventState"), events)
     return _Walk(
@@ -577,8 +577,12 @@ def _merge(parts: list[tuple[Columns, I64]]) -> Columns:
     full = [p for p in parts if len(p[1])] or parts[:1]
     if len(full) == 1:
         return full[0][0]
-    order = np.argsort(np.concatenate([r for _, r in full]), kind="stable")
-    return {k: np.concatenate([c[k] for c, _ in full])[order] for k in full[0][0]}
+    rows = np.concatenate([r for _, r in full])
+    cols = {k: np.concatenate([c[k] for c, _ in full]) for k in full[0][0]}
+    if (rows[1:] >= rows[:-1]).all():  # in order already (the sub-batches of a batch)
+        return cols
+    order = np.argsort(rows, kind="stable")
+    return {k: v[order] for k, v in cols.items()}
 
 
 @without_gc
