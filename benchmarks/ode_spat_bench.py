@@ -5,9 +5,14 @@ Messages are the real ODE messages of ``shared/data/real/ode_spat/SPATs.csv`` (8
 (:func:`ode_message`), decoded in batches of 65,536 as the MCAP engine hands them over.
 Two settings: a fresh process, and with 3 million small live objects on the heap (as in
 an audit that holds decoded channels and its own state), where garbage-collector passes
-over the decoded messages cost the most.
+over the decoded messages cost the most. ``--mcap LOG``: the messages of the log's SPaT
+channel (a JSON channel whose topic or schema is named like SPaT, e.g. the foreign log of
+``benchmarks/generate.py``) at their log times instead.
 
-    .venv/bin/python benchmarks/ode_spat_bench.py [--messages 36000]
+    .venv/bin/python benchmarks/ode_spat_bench.py [--messages 36000] [--mcap LOG]
+
+The code measured is the ``readers`` package on ``PYTHONPATH`` (an older commit's tree
+there gives its figures: ``git archive 0e743ff | tar -x -C /tmp/base``).
 """
 
 from __future__ import annotations
@@ -56,6 +61,30 @@ def payloads(n: int) -> tuple[list[bytes], np.ndarray]:
     return [orjson.dumps(ode_message(i, int(x))) for i, x in enumerate(t.tolist())], t
 
 
+def mcap_payloads(path: Path) -> tuple[list[bytes], np.ndarray]:
+    """The payloads and log times of the SPaT channel of an MCAP log."""
+    from mcap.reader import make_reader
+
+    with path.open("rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        channels = summary.channels if summary is not None else {}
+        schemas = summary.schemas if summary is not None else {}
+        spat = [
+            cid
+            for cid, ch in channels.items()
+            if ch.message_encoding == "json"
+            and "spat" in (ch.topic + getattr(schemas.get(ch.schema_id), "name", "")).lower()
+        ]
+        pl: list[bytes] = []
+        t: list[int] = []
+        for _, ch, msg in reader.iter_messages():
+            if ch.id in spat:
+                pl.append(msg.data)
+                t.append(msg.log_time)
+    return pl, np.array(t, dtype=np.int64)
+
+
 def rate(pl: list[bytes], t: np.ndarray, repeat: int = 3) -> tuple[float, float, int]:
     """(messages per second of wall time, of CPU time (the best of ``repeat`` runs each),
     rows per run)."""
@@ -75,8 +104,11 @@ def rate(pl: list[bytes], t: np.ndarray, repeat: int = 3) -> tuple[float, float,
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
     ap.add_argument("--messages", type=int, default=36_000)
+    ap.add_argument("--mcap", type=Path, help="the SPaT channel of this log instead")
     args = ap.parse_args(argv)
-    pl, t = payloads(args.messages)
+    pl, t = mcap_payloads(args.mcap) if args.mcap else payloads(args.messages)
+    if not pl:
+        ap.error(f"{args.mcap} has no JSON SPaT channel")
     size = sum(map(len, pl)) / len(pl)
     fresh, fresh_cpu, rows = rate(pl, t)
     heap = [(i, float(i)) for i in range(3_000_000)]  # live objects the collector walks

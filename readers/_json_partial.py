@@ -13,7 +13,8 @@ decoder's walk over the parsed dicts; every other payload goes to the full parse
   payloads that are not ASCII, that hold a run of 19 or more digits or a number with an
   exponent of 3 or more characters (sign included), or (where msgspec's depth limit is not below orjson's)
   1,000 or more brackets, are not decoded partially. Below 19 digits every integer is an
-  int64, so the values msgspec gives are those orjson gives.
+  int64, so the values msgspec gives are those orjson gives. A batch is screened in one
+  pass over its payloads joined (fewer, larger C calls), each keeping its own verdict.
 - the msgspec types name the canonical layout only (required keys, exact types): a payload
   that does not fit fails msgspec's validation and is parsed in full.
 """
@@ -21,7 +22,9 @@ decoder's walk over the parsed dicts; every other payload goes to the full parse
 from __future__ import annotations
 
 import sys
+from bisect import bisect_right
 from collections.abc import Callable
+from itertools import accumulate
 from typing import Any, TypeVar
 
 import msgspec
@@ -48,34 +51,45 @@ _DEPTH_SAFE = sys.version_info < (3, 12)
 _MAX_BRACKETS = 1000
 
 
-def _big_exponent(tr: bytes) -> bool:
-    """A number token (a delimiter or the start, then a mantissa) with an exponent of 3+
-    characters in translated text (see _TABLE). Searched from the end: ``rfind`` skips
-    through this text faster than ``find`` (it meets a rare 'e' first, not a '0')."""
-    i = tr.rfind(_EXPONENT)
+def _mantissa_before(tr: bytes, i: int) -> bool:
+    """Is the exponent at ``i`` of translated text (see _TABLE) that of a number token (a
+    delimiter or the start, then a mantissa)?"""
+    j = i - 1
+    while j >= 0 and tr[j] == 0x30:  # '0'
+        j -= 1
+    return j < i - 1 and (j < 0 or tr[j] == 0x20)  # ' '
+
+
+def _flag(tr: bytes, ends: list[int], needle: bytes, ok: list[bool], exponent: bool) -> None:
+    """``ok[k] = False`` for each payload k of joined translated text ``tr`` (``ends``: the
+    offset after each payload's separator) that holds ``needle`` (as an exponent of a number
+    token if ``exponent``). Searched from the end: ``rfind`` skips through this text faster
+    than ``find`` (it meets a rare 'e' first, not a '0'); a flagged payload is not searched
+    further."""
+    i = tr.rfind(needle)
     while i >= 0:
-        j = i - 1
-        while j >= 0 and tr[j] == 0x30:  # '0'
-            j -= 1
-        if j < i - 1 and (j < 0 or tr[j] == 0x20):  # ' '
-            return True
-        i = tr.rfind(_EXPONENT, 0, i + len(_EXPONENT) - 1)  # those starting before i
-    return False
-
-
-def _safe_one(p: bytes, count: bool) -> bool:
-    if not p.isascii():
-        return False
-    tr = p.translate(_TRANSLATE)
-    if _LONG_RUN in tr or _big_exponent(tr):
-        return False
-    return count or p.count(b"[") + p.count(b"{") < _MAX_BRACKETS
+        if exponent and not _mantissa_before(tr, i):
+            i = tr.rfind(needle, 0, i + len(needle) - 1)  # those starting before i
+            continue
+        k = bisect_right(ends, i)
+        ok[k] = False
+        i = tr.rfind(needle, 0, ends[k - 1] if k else 0)
 
 
 def safe(payloads: list[bytes]) -> list[bool]:
-    """Per payload: may it be decoded partially (see the module doc)?"""
-    count = _DEPTH_SAFE and sys.getrecursionlimit() <= 1024
-    return [_safe_one(p, count) for p in payloads]
+    """Per payload: may it be decoded partially (see the module doc)? One pass over the
+    payloads joined by a separator that translates to a delimiter, which no needle holds:
+    each match lies inside one payload, where the payload alone matches the same way."""
+    joined = b"\n".join(payloads)
+    ok = [True] * len(payloads) if joined.isascii() else [p.isascii() for p in payloads]
+    tr = joined.translate(_TRANSLATE)
+    ends = list(accumulate(len(p) + 1 for p in payloads))
+    _flag(tr, ends, _LONG_RUN, ok, exponent=False)
+    _flag(tr, ends, _EXPONENT, ok, exponent=True)
+    if not (_DEPTH_SAFE and sys.getrecursionlimit() <= 1024):
+        brackets = [p.count(b"[") + p.count(b"{") for p in payloads]
+        ok = [k and n < _MAX_BRACKETS for k, n in zip(ok, brackets, strict=True)]
+    return ok
 
 
 def decode_partial(

@@ -64,6 +64,38 @@ def test_screen(payload: bytes, safe: bool) -> None:
     assert jp.safe([payload]) == [safe]
 
 
+def test_screen_of_a_batch() -> None:
+    """The batch is screened in one pass: each payload keeps its own verdict, whatever its
+    neighbours (a digit run or an exponent split between two payloads is in neither)."""
+    batch = [
+        b'{"a":1}',
+        b'{"x":1e400}',  # a big exponent
+        b'{"a":2}',
+        b'{"a":1234567890',  # 10 digits, then 9 at the start of the next payload
+        b"123456789}",
+        b"1",
+        b"e400",  # no mantissa in this payload: not a number's exponent
+        b"1e400",  # a mantissa at the start of the payload
+        b'{"a":"\xc3\xa9"}',  # not ASCII
+        b'{"a":' + b"9" * 19 + b"}",
+        b"",
+    ]
+    assert jp.safe(batch) == [True, False, True, True, True, True, True, False, False, False, True]
+    assert jp.safe([]) == []
+
+
+_piece = st.sampled_from(
+    [b"1", b"e", b"E", b"+", b"-", b".", b"0" * 9, b"9" * 19, b" ", b",", b":", b'"', b"a"]
+)
+_pieces = st.one_of(_piece, st.sampled_from([b"\xc3\xa9", b"[", b"\n"]))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.lists(_pieces, max_size=8).map(b"".join), max_size=8))
+def test_screen_of_a_batch_is_that_of_each_payload(batch: list[bytes]) -> None:
+    assert jp.safe(batch) == [jp.safe([p])[0] for p in batch]
+
+
 def test_depth_counted_where_msgspec_may_nest_deeper(monkeypatch: pytest.MonkeyPatch) -> None:
     deep = b'{"a":1,"x":' + b"[" * 1000 + b"]" * 1000 + b"}"
     monkeypatch.setattr(jp, "_DEPTH_SAFE", False)

@@ -148,6 +148,19 @@ def test_sub_batches_join_to_the_same_columns(monkeypatch: pytest.MonkeyPatch) -
     assert_same(only_bad, t[: len(only_bad)])
 
 
+def test_chunks_join_to_the_same_columns(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Messages decoded and walked a few at a time (a chunk of only unreadable or fully
+    parsed messages among them) give the rows of one walk over the sub-batch."""
+    filled = _filled(_real_payloads())
+    batch = [*filled[:5], b"{broken", b"[]", b"{broken", *filled[5:9], filled[9][:-3]]
+    t0 = int(dt.datetime(2026, 12, 14, 10, tzinfo=dt.UTC).timestamp()) * NS
+    t = t0 + np.arange(len(batch), dtype=np.int64) * (NS // 10)
+    monkeypatch.setattr(ode_spat, "CHUNK", 2)
+    got = assert_same(batch, t)
+    assert got[SKIPPED_KEY].tolist() == [4]
+    assert len(got["t_ns"]) == 8 * 9
+
+
 def test_gc_state_restored() -> None:
     raw = _real_payloads()
     assert gc.isenabled()
