@@ -28,13 +28,46 @@ One job per module:
 
 from __future__ import annotations
 
-from erl_audit.app.diff.command import add_diff_parser, diff_outputs, run_diff, write_outputs
-from erl_audit.app.diff.compare import compare_value, diff_findings
-from erl_audit.app.diff.document import diff_document
-from erl_audit.app.diff.match import match_logs
-from erl_audit.app.diff.regressions import regressions_of
-from erl_audit.app.diff.result import STATUSES, Diff, diff_pair, diff_sets
-from erl_audit.app.diff.sides import AuditSet, LogAudit, read_side
+from importlib import import_module
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from erl_audit.app.diff.command import add_diff_parser, diff_outputs, run_diff, write_outputs
+    from erl_audit.app.diff.compare import compare_value, diff_findings
+    from erl_audit.app.diff.document import diff_document
+    from erl_audit.app.diff.match import match_logs
+    from erl_audit.app.diff.regressions import regressions_of
+    from erl_audit.app.diff.result import STATUSES, Diff, diff_pair, diff_sets
+    from erl_audit.app.diff.sides import AuditSet, LogAudit, read_side
+
+#: where each re-exported name lives: imported on first use (PEP 562), so that the CLI's
+#: ``erl_audit.app.diff.command`` (every run's parser) does not import the whole diff
+_HOME = {
+    "add_diff_parser": "command",
+    "diff_outputs": "command",
+    "run_diff": "command",
+    "write_outputs": "command",
+    "compare_value": "compare",
+    "diff_findings": "compare",
+    "diff_document": "document",
+    "match_logs": "match",
+    "regressions_of": "regressions",
+    "STATUSES": "result",
+    "Diff": "result",
+    "diff_pair": "result",
+    "diff_sets": "result",
+    "AuditSet": "sides",
+    "LogAudit": "sides",
+    "read_side": "sides",
+}
+
+
+def __getattr__(name: str) -> Any:
+    home = _HOME.get(name)
+    if home is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(import_module(f"{__name__}.{home}"), name)
+
 
 __all__ = [
     "STATUSES",

@@ -7,14 +7,12 @@ import json
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from erl_audit.app.arguments import add_out
-from erl_audit.app.diff.document import diff_document
-from erl_audit.app.diff.overlays import overlays
-from erl_audit.app.diff.result import Diff, diff_sets
-from erl_audit.app.diff.sides import read_side
-from erl_audit.app.diff.text import diff_markdown, terminal_summary
+
+if TYPE_CHECKING:  # the diff itself is imported when a diff runs, not with the CLI
+    from erl_audit.app.diff.result import Diff
 
 FAIL_ON = ("regression", "any", "never")
 
@@ -40,6 +38,10 @@ class DiffOptions:
 
 def write_outputs(diff: Diff, out: Path, html: bool = True) -> list[Path]:
     """``diff.json``, ``diff.md`` and (with ``html``) ``diff.html`` into ``out``."""
+    from erl_audit.app.diff.document import diff_document
+    from erl_audit.app.diff.overlays import overlays
+    from erl_audit.app.diff.text import diff_markdown
+
     out.mkdir(parents=True, exist_ok=True)
     doc = diff_document(diff)
     paths = [out / "diff.json", out / "diff.md"]
@@ -57,6 +59,9 @@ def write_outputs(diff: Diff, out: Path, html: bool = True) -> list[Path]:
 
 def diff_outputs(old: str, new: str) -> Diff:
     """The diff of two output folders (or sweep points) as spelled on the command line."""
+    from erl_audit.app.diff.result import diff_sets
+    from erl_audit.app.diff.sides import read_side
+
     return diff_sets(read_side(old), read_side(new))
 
 
@@ -84,6 +89,8 @@ def add_diff_parser(sub: Any) -> argparse.ArgumentParser:
 
 def run_diff(ns: argparse.Namespace) -> int:
     """``erl-audit diff``: print the summary, write the outputs, return the exit code."""
+    from erl_audit.app.diff.text import terminal_summary
+
     opts = DiffOptions(ns.old, ns.new, ns.out, ns.fail_on, not ns.no_html)
     diff = diff_outputs(opts.old, opts.new)
     print(terminal_summary(diff))

@@ -81,3 +81,24 @@ def test_mismatched_tool_versions_are_reported(
     # with one log the change is shared by every log: printed once, the log counted, not listed
     assert not lg["listed"] and doc["common_manifest"] == lg["manifest"]
     assert "1 log differs only in the manifest changes every log shares" in printed
+
+
+def test_package_names_resolve_lazily_and_the_cli_does_not_import_the_diff() -> None:
+    """Every name ``erl_audit.app.diff`` exports is its module's own object; the CLI (which
+    adds the diff's parser to every run) imports none of the diff's working modules."""
+    import importlib
+    import subprocess
+    import sys
+
+    import erl_audit.app.diff as pkg
+
+    assert sorted(pkg.__all__) == sorted(pkg._HOME)
+    for name, home in pkg._HOME.items():
+        mod = importlib.import_module(f"erl_audit.app.diff.{home}")
+        assert getattr(pkg, name) is getattr(mod, name)
+    code = (
+        "import sys; import erl_audit.app.cli\n"
+        "print(sorted(m for m in sys.modules if m.startswith('erl_audit.app.diff.')))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["['erl_audit.app.diff.command']"]
