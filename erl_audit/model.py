@@ -23,7 +23,6 @@ if TYPE_CHECKING:  # pandas is imported only where a DataFrame is made (start-up
 from erl_audit import plausibility
 from erl_audit.errors import ChannelSchemaError, InputError, MissingChannelError
 from erl_audit.numbers import count_words
-from erl_audit.sorting import unique
 
 _T = TypeVar("_T")
 
@@ -586,7 +585,7 @@ def _validate(spec: ChannelSpec, cols: dict[str, np.ndarray], issues: list[Quali
         name,
         t,
         _issue_adder(name, issues),
-        spat_unique_groups=len(unique(out["signal_group"])) if name == "spat" else 1,
+        spat_unique_groups=len(np.unique(out["signal_group"])) if name == "spat" else 1,
         speed=out["speed_mps"] if name == "odometry" else None,
     )
     # SPaT carries one row per signal group per message: duplicates are per (t, group)

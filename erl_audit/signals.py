@@ -18,7 +18,6 @@ import numpy.typing as npt
 from erl_audit.config import AuditConfig
 from erl_audit.model import StopBar, Table
 from erl_audit.result import GroupRule, SignalChoice
-from erl_audit.sorting import unique
 
 I64 = npt.NDArray[np.int64]
 BoolA = npt.NDArray[np.bool_]
@@ -38,7 +37,7 @@ def choose_group(spat: Table | None, bar: StopBar | None, config: AuditConfig) -
         return SignalChoice(bar.signal_group, "stop_bar")
     if config.signal_group >= 0:
         return SignalChoice(config.signal_group, "configured")
-    groups = unique(spat["signal_group"])
+    groups = np.unique(spat["signal_group"])
     if len(groups) == 1:
         return SignalChoice(int(groups[0]), "only_group")
     rule = "unresolved"

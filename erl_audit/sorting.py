@@ -17,9 +17,10 @@ def unique(values: npt.NDArray[G]) -> npt.NDArray[G]:
     comparison (floats are refused: which of 0.0 and -0.0 stays would depend on the sort).
 
     NumPy 2.3+'s ``np.unique`` puts the values in a hash set first and sorts the distinct
-    ones: ~1 µs a value whatever the values (0.6-0.8 s for 720,000 int64 timestamps on
-    this project's machine, against ~10 ms for the sort). A stable sort of concatenated
-    sorted parts is a merge of their runs.
+    ones: ~1 µs a value when most values are distinct (0.6-0.8 s for 720,000 int64
+    timestamps on this project's machine, against ~10 ms for the sort). A stable sort of
+    concatenated sorted parts is a merge of their runs. For few distinct values (signal
+    groups) the hash set is the faster: keep ``np.unique`` there.
     """
     a = np.sort(np.asarray(values).ravel(), kind="stable")
     if a.dtype.kind not in "iub":
