@@ -81,3 +81,17 @@ def test_mismatched_tool_versions_are_reported(
     # with one log the change is shared by every log: printed once, the log counted, not listed
     assert not lg["listed"] and doc["common_manifest"] == lg["manifest"]
     assert "1 log differs only in the manifest changes every log shares" in printed
+
+
+def test_the_cli_imports_the_diffs_arguments_only() -> None:
+    """The CLI adds the diff's parser to every run: it imports none of the diff's working
+    modules (they load when a diff runs)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; import erl_audit.app.cli\n"
+        "print(sorted(m for m in sys.modules if m.startswith('erl_audit.app.diff.')))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["['erl_audit.app.diff.arguments']"]
