@@ -117,6 +117,20 @@ def _file_sha(
     return input_sha256(path)
 
 
+def _read_sha(path: Path, log: Any, fingerprint_above: int = 512 << 20) -> str | None:
+    """The sha256 the reader computed of ``path`` while reading it (an MCAP file read
+    whole), which is :func:`_file_sha`'s value for it: the input is hashed once. None for
+    anything else (a folder or CSV file, whose reader hashes names and sizes too; a file
+    above ``fingerprint_above``; an MCAP whose unneeded chunks were not read)."""
+    from readers._mcap_format import MAGIC
+
+    sha = str(log.meta.source_sha256 or "")
+    if len(sha) != 64 or not path.is_file() or path.stat().st_size > fingerprint_above:
+        return None
+    with path.open("rb") as fh:
+        return sha if fh.read(len(MAGIC)) == MAGIC else None
+
+
 def output_record(folder: Path, names: Sequence[str]) -> dict[str, dict[str, Any]]:
     """Size and sha256 of each output file ``names`` in ``folder`` (recorded in job.json
     when they are written, checked before they are trusted)."""
@@ -370,13 +384,16 @@ def process_log(task: Any, opts: AuditOptions) -> LogSummary:
         from erl_audit.errors import InputError
 
         raise InputError(f"Log {str(path)!r} does not exist.")
+    check_previous = task.previous is not None and not opts.force
     job_key: dict[str, Any] = {
         "source": str(path),
-        "input_sha256": _file_sha(path, mapping=opts.mapping),
+        # hashed here only to compare with a previous audit; else the reader's hash is used
+        "input_sha256": _file_sha(path, mapping=opts.mapping) if check_previous else None,
         "mapping_sha256": _file_sha(opts.mapping),
         "route_sha256": _file_sha(opts.route),
     }
-    if task.previous is not None and not opts.force:
+    if check_previous:
+        assert task.previous is not None
         prev = Path(task.previous)
         aud = _current_audit(prev, job_key, cfg_dict, wanted)
         if aud is not None:
@@ -396,6 +413,8 @@ def process_log(task: Any, opts: AuditOptions) -> LogSummary:
     writer = RrdChild.fork() if opts.rrd else None
     try:
         log = open_log(path, opts.mapping, opts.route)
+        if job_key["input_sha256"] is None:
+            job_key["input_sha256"] = _read_sha(path, log) or _file_sha(path, mapping=opts.mapping)
         result = audit(log, config)
         del log  # the result carries what the outputs need (the evidence): the log's arrays go
         release_freed_memory()

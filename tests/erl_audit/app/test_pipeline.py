@@ -216,3 +216,36 @@ def test_the_rrd_writer_forked_before_the_read_writes_what_an_in_process_one_doe
     assert _rrd_content(again / "audit.rrd") == want
     html = [_STAMP.sub(b"", (f / "report.html").read_bytes()) for f in (folder, again)]
     assert html[0] == html[1]  # the audits' time stamps aside
+
+
+@pytest.mark.parametrize("log", ["S3_eco_only.mcap", "S3_eco_only_csv"])
+def test_a_fresh_audit_hashes_its_input_once(
+    log: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """With no previous audit to compare with, an MCAP log is hashed by its reader only
+    (the job record takes the reader's sha256, which is the file's); a CSV folder, whose
+    reader hashes names and sizes too, is hashed for the job record as before."""
+    import hashlib
+    import json
+
+    import readers
+    from erl_audit.app import fleet
+
+    hashed: list[Path] = []
+    real = fleet.input_sha256
+
+    def counting(path: Path | str) -> str:
+        hashed.append(Path(path))
+        return real(path)
+
+    monkeypatch.setattr(fleet, "input_sha256", counting)
+    task = FleetTask(path=SAMPLES / log, staging=tmp_path / "staging")
+    opts = pipeline.AuditOptions(paths=(task.path,), out=tmp_path / "out", html=False, rrd=False)
+    pipeline.process_log(task, opts)
+    (job,) = (json.loads(p.read_text()) for p in task.staging.glob("*/job.json"))
+    if task.path.is_file():
+        assert task.path not in hashed
+        assert job["input_sha256"] == hashlib.sha256(task.path.read_bytes()).hexdigest()
+    else:
+        assert hashed.count(task.path) == 1
+        assert job["input_sha256"] == readers.folder_sha256(task.path)
