@@ -62,15 +62,9 @@ def test_the_reports_and_the_live_viewer_render_one_load_of_the_artifacts(
     assert all(result is rendered[0][1] for _, result in rendered)
 
 
-_WRITE = """
-import os, sys
-from pathlib import Path
-from erl_audit import artifacts
-from erl_audit.app import pipeline
-mode, src, dst = sys.argv[1:4]
-if mode == "in-process":
-    import rerun  # rerun's threads started: no fork, both written here
-if mode == "child-fails":  # a stand-in writer (rerun not imported) that fails in the child
+# a stand-in .rrd writer (rerun not imported) that fails in a forked child, not here
+_FLAKY = """
+if mode == "child-fails":
     import importlib, types
     parent = os.getpid()
     def flaky(result, path):
@@ -79,6 +73,20 @@ if mode == "child-fails":  # a stand-in writer (rerun not imported) that fails i
         del sys.modules["reports.rerun_log"]
         importlib.import_module("reports.rerun_log").write_rrd(result, path)
     sys.modules["reports.rerun_log"] = types.SimpleNamespace(write_rrd=flaky)
+"""
+
+_WRITE = (
+    """
+import os, sys
+from pathlib import Path
+from erl_audit import artifacts
+from erl_audit.app import pipeline
+mode, src, dst = sys.argv[1:4]
+if mode == "in-process":
+    import rerun  # rerun's threads started: no fork, both written here
+"""
+    + _FLAKY
+    + """
 forked = []
 real_fork = pipeline.RrdChild.fork
 def counting_fork(result=None):
@@ -88,6 +96,7 @@ pipeline.RrdChild.fork = counting_fork
 pipeline.write_reports(artifacts.load_result(src), Path(dst))
 print("forked" if forked and forked[0] is not None else "not forked")
 """
+)
 
 
 @pytest.mark.slow  # three fresh interpreters
@@ -136,21 +145,16 @@ def test_the_forked_rrd_writer_writes_what_an_in_process_one_does(tmp_path: Path
         assert (tmp_path / mode / "report.html").read_bytes() == html
 
 
-_PROCESS = """
+_PROCESS = (
+    """
 import os, sys
 from pathlib import Path
 from erl_audit.app import pipeline
 from erl_audit.app.fleet import FleetTask
 mode, log, dst = sys.argv[1:4]
-if mode == "child-fails":  # the early child's writer fails: the parent writes the file
-    import importlib, types
-    parent = os.getpid()
-    def flaky(result, path):
-        if os.getpid() != parent:
-            raise RuntimeError("the forked writer fails")
-        del sys.modules["reports.rerun_log"]
-        importlib.import_module("reports.rerun_log").write_rrd(result, path)
-    sys.modules["reports.rerun_log"] = types.SimpleNamespace(write_rrd=flaky)
+"""
+    + _FLAKY
+    + """
 forked = []
 real_fork = pipeline.RrdChild.fork
 def counting_fork(result=None):
@@ -170,6 +174,7 @@ except ChildProcessError:
     print("no child left")
 print([(early, rerun, child is not None) for early, rerun, child in forked])
 """
+)
 
 
 @pytest.mark.slow  # fresh interpreters
