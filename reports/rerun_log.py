@@ -578,12 +578,12 @@ def _geo_thinned(result: AuditResult, local: _Track, start_ns: int, period_ns: i
     """The local track in latitude and longitude, converted only at the points the map
     keeps (:func:`_thin` of the local track: one a tick of 50 Hz GNSS, a fifth of the
     conversions); should a kept point convert to no finite position, every point is
-    converted and thinned after, as the map's rule says."""
+    converted and then thinned, as the map's rule says (the next point of that tick kept)."""
     kept = _thin(local, start_ns, period_ns)
     ll = _enu_to_geo(result, kept.pts)
     if np.isfinite(ll).all():
         return _Track(kept.t_ns, ll)
-    return _Track(local.t_ns, _enu_to_geo(result, local.pts))
+    return _thin(_Track(local.t_ns, _enu_to_geo(result, local.pts)), start_ns, period_ns)
 
 
 def _thin(track: _Track, start_ns: int, period_ns: int) -> _Track:

@@ -493,3 +493,29 @@ def test_recordings_are_released_after_each_file(tmp_path: Path) -> None:
     )
     after_one, after_41 = map(int, done.stdout.split())
     assert after_41 <= after_one  # the recording threads of each file ended with it
+
+
+@pytest.mark.parametrize("bad_first", [False, True])
+def test_geo_track_converted_at_kept_points_is_the_whole_conversion_thinned(
+    bad_first: bool,
+) -> None:
+    """Converting only the points the map keeps gives the track that converting every
+    point and thinning after gives, also when a kept point converts to no position (a
+    1e300 m offset: pymap3d gives NaN), where the next point of its tick is kept."""
+    from types import SimpleNamespace
+
+    from erl_audit.config import AuditConfig
+
+    result: Any = SimpleNamespace(evidence=SimpleNamespace(geo_origin=(48.0, 11.0, 500.0)))
+    t = np.int64(T0) + np.arange(50, dtype=np.int64) * 20_000_000  # 50 Hz, 1 s
+    xy = np.stack([np.linspace(0.0, 10.0, 50), np.linspace(0.0, -3.0, 50)], axis=1)
+    if bad_first:
+        xy[0, 0] = 1e300
+    period = round(AuditConfig().dt_s * 1e9)
+    with np.errstate(over="ignore", invalid="ignore"):  # pymap3d's squares of 1e300
+        got = rerun_log._geo_thinned(result, rerun_log._Track(t, xy), T0, period)
+        whole = rerun_log._Track(t, rerun_log._enu_to_geo(result, xy))
+    want = rerun_log._thin(whole, T0, period)
+    np.testing.assert_array_equal(got.t_ns, want.t_ns)
+    np.testing.assert_array_equal(got.pts, want.pts)
+    assert len(want.t_ns) == 10 and (want.t_ns[0] == t[1]) == bad_first
