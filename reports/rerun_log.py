@@ -193,12 +193,14 @@ def write_rrd(
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
 
-    def sink(rec: rr.RecordingStream, blueprint: rrb.Blueprint) -> None:
-        with _blueprint_storage(blueprint) as storage:
-            rerun_bindings.save(path=str(out), default_blueprint=storage, recording=rec.to_native())
-
     try:
-        _send(result, recording_id, sink)
+        _send(
+            result,
+            recording_id,
+            lambda blueprint, rec: rerun_bindings.save(
+                path=str(out), default_blueprint=blueprint, recording=rec
+            ),
+        )
     finally:
         _release_recordings()
     return out
@@ -207,14 +209,16 @@ def write_rrd(
 def _send(
     result: AuditResult,
     recording_id: str | None,
-    sink: Callable[[rr.RecordingStream, rrb.Blueprint], None],
+    attach: Callable[[Any, Any], None],
     timeout_s: float = 1e38,
 ) -> None:
-    """Log the recording of ``result`` to the sink ``sink`` attaches (with the blueprint),
-    flush it within ``timeout_s`` and disconnect."""
+    """Log the recording of ``result`` to the sink ``attach(blueprint, recording)`` gives it
+    (a rerun binding's ``save`` or ``connect_grpc``: the default blueprint's in-memory
+    storage, the native recording), flush it within ``timeout_s`` and disconnect."""
     rec = _recording(result, recording_id)
     tracks = _map_tracks(result)
-    sink(rec, build_blueprint(result, _tracks=tracks))
+    with _blueprint_storage(build_blueprint(result, _tracks=tracks)) as storage:
+        attach(storage, rec.to_native())
     try:
         _log_result(rec, result, tracks)
         rec.flush(timeout_sec=timeout_s)
@@ -269,14 +273,14 @@ def stream_to(
     """
     grpc_url = _grpc_url(url)
     try:
-
-        def sink(rec: rr.RecordingStream, blueprint: rrb.Blueprint) -> None:
-            with _blueprint_storage(blueprint) as storage:
-                rerun_bindings.connect_grpc(
-                    url=grpc_url, default_blueprint=storage, recording=rec.to_native()
-                )
-
-        _send(result, recording_id, sink, timeout_s)
+        _send(
+            result,
+            recording_id,
+            lambda blueprint, rec: rerun_bindings.connect_grpc(
+                url=grpc_url, default_blueprint=blueprint, recording=rec
+            ),
+            timeout_s,
+        )
     except RuntimeError as err:
         raise UsageError(
             f"Could not stream to the Rerun viewer at {grpc_url!r} ({err}); start one "
@@ -559,13 +563,13 @@ def _map_tracks(result: AuditResult) -> _MapTracks:
     for name, table in tables.items():
         if "lat_deg" in table and "lon_deg" in table:
             ll = np.stack([table.f("lat_deg"), table.f("lon_deg")], axis=1)
-            geo[name] = _Track(table.t_ns, ll)
+            geo[name] = _thin(_Track(table.t_ns, ll), start, period)
         elif origin_ok:
             xy = _local_xy(result, table)
             if xy is not None:
                 geo[name] = _geo_thinned(result, _Track(table.t_ns, xy), start, period)
     if geo:
-        return "geo", {k: _thin(v, start, period) for k, v in geo.items()}
+        return "geo", geo
     local: dict[str, _Track] = {}
     for name, table in tables.items():
         xy = _local_xy(result, table)
