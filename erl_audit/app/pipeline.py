@@ -384,17 +384,15 @@ def process_log(task: Any, opts: AuditOptions) -> LogSummary:
         from erl_audit.errors import InputError
 
         raise InputError(f"Log {str(path)!r} does not exist.")
-    check_previous = task.previous is not None and not opts.force
+    prev = None if opts.force or task.previous is None else Path(task.previous)
     job_key: dict[str, Any] = {
         "source": str(path),
         # hashed here only to compare with a previous audit; else the reader's hash is used
-        "input_sha256": _file_sha(path, mapping=opts.mapping) if check_previous else None,
+        "input_sha256": None if prev is None else _file_sha(path, mapping=opts.mapping),
         "mapping_sha256": _file_sha(opts.mapping),
         "route_sha256": _file_sha(opts.route),
     }
-    if check_previous:
-        assert task.previous is not None
-        prev = Path(task.previous)
+    if prev is not None:
         aud = _current_audit(prev, job_key, cfg_dict, wanted)
         if aud is not None:
             present = tuple(n for n in _OUTPUT_NAMES if (prev / n).is_file())
@@ -421,7 +419,9 @@ def process_log(task: Any, opts: AuditOptions) -> LogSummary:
         folder = write_core_outputs(result, task.staging)
         if writer is not None:
             writer.send(folder)
-        if opts.html or opts.rrd or opts.connect:
+        # only the .rrd asked for: nothing renders here unless the child failed
+        rrd_alone = not (opts.html or opts.connect) and writer is not None and writer.wait()
+        if (opts.html or opts.rrd or opts.connect) and not rrd_alone:
             loaded = load_result(folder)  # the reports and the live viewer render this one load
             write_reports(loaded, folder, html=opts.html, rrd=opts.rrd, writer=writer)
             if opts.connect:

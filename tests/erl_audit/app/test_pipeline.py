@@ -64,7 +64,7 @@ def test_the_reports_and_the_live_viewer_render_one_load_of_the_artifacts(
 
 # a stand-in .rrd writer (rerun not imported) that fails in a forked child, not here
 _FLAKY = """
-if mode == "child-fails":
+if mode.endswith("child-fails"):
     import importlib, types
     parent = os.getpid()
     def flaky(result, path):
@@ -161,8 +161,15 @@ def counting_fork(result=None):
     forked.append((result is None, "rerun" in sys.modules, real_fork(result) ))
     return forked[-1][2]
 pipeline.RrdChild.fork = counting_fork
+from erl_audit import artifacts
+me, loads, real_load = os.getpid(), [], artifacts.load_result
+def counting_load(folder):
+    if os.getpid() == me:
+        loads.append(folder)
+    return real_load(folder)
+artifacts.load_result = counting_load
 task = FleetTask(path=Path(log), staging=Path(dst))
-opts = pipeline.AuditOptions(paths=(task.path,), out=Path(dst))
+opts = pipeline.AuditOptions(paths=(task.path,), out=Path(dst), html=not mode.startswith("rrd"))
 try:
     pipeline.process_log(task, opts)
 except Exception as err:
@@ -173,6 +180,7 @@ try:
 except ChildProcessError:
     print("no child left")
 print([(early, rerun, child is not None) for early, rerun, child in forked])
+print("parent loads", len(loads))
 """
 )
 
@@ -185,7 +193,8 @@ def test_the_rrd_writer_forked_before_the_read_writes_what_an_in_process_one_doe
     yet: the child imports it while the parent reads) and tells it the folder once the core
     outputs are written: the child's file is the one written in-process from the same
     artifacts; if the child fails, the parent writes it; if the log cannot be read, the
-    child is reaped and nothing is left running."""
+    child is reaped and nothing is left running. With the .rrd the only report, the parent
+    loads nothing unless the child failed."""
     import subprocess
     import sys
 
@@ -200,6 +209,8 @@ def test_the_rrd_writer_forked_before_the_read_writes_what_an_in_process_one_doe
         ("fork", SAMPLES / "S3_eco_only.mcap"),
         ("child-fails", SAMPLES / "S3_eco_only.mcap"),
         ("bad-log", bad),
+        ("rrd-only", SAMPLES / "S3_eco_only.mcap"),
+        ("rrd-only-child-fails", SAMPLES / "S3_eco_only.mcap"),
     ):
         run = subprocess.run(
             [sys.executable, "-c", _PROCESS, mode, str(log), str(tmp_path / mode)],
@@ -210,15 +221,21 @@ def test_the_rrd_writer_forked_before_the_read_writes_what_an_in_process_one_doe
         )
         said[mode] = run.stdout.strip().splitlines()
     # forked once, before the read (no result yet), rerun not imported; no second fork
-    assert said["fork"] == ["no child left", "[(True, False, True)]"]
-    assert said["child-fails"] == said["fork"]
-    assert said["bad-log"] == ["InputError", "no child left", "[(True, False, True)]"]
+    forked_early = ["no child left", "[(True, False, True)]"]
+    assert said["fork"] == said["child-fails"] == [*forked_early, "parent loads 1"]
+    assert said["bad-log"] == ["InputError", *forked_early, "parent loads 0"]
+    assert said["rrd-only"] == [*forked_early, "parent loads 0"]
+    assert said["rrd-only-child-fails"] == [*forked_early, "parent loads 1"]
     (folder,) = (p.parent for p in (tmp_path / "fork").glob("*/audit.json"))
     here = write_rrd(load_result(folder), tmp_path / "here.rrd")
     want = _rrd_content(here)
     assert _rrd_content(folder / "audit.rrd") == want
     (again,) = (p.parent for p in (tmp_path / "child-fails").glob("*/audit.json"))
     assert _rrd_content(again / "audit.rrd") == want
+    for mode in ("rrd-only", "rrd-only-child-fails"):
+        (alone,) = (p.parent for p in (tmp_path / mode).glob("*/audit.json"))
+        assert _rrd_content(alone / "audit.rrd") == want
+        assert not (alone / "report.html").exists()
     html = [_STAMP.sub(b"", (f / "report.html").read_bytes()) for f in (folder, again)]
     assert html[0] == html[1]  # the audits' time stamps aside
 
