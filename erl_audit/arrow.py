@@ -31,11 +31,7 @@ def read_parquet(
     with pq.ParquetFile(source) as f:
         if not strings_as_dictionary:
             return f.read(columns=wanted)
-        strings = [
-            c.name
-            for c in f.schema_arrow
-            if pa.types.is_string(c.type) or pa.types.is_large_string(c.type)
-        ]
+        strings = [c.name for c in f.schema_arrow if _is_text(c.type)]
     if hasattr(source, "seek"):
         source.seek(0)
     with pq.ParquetFile(source, read_dictionary=strings) as f:
@@ -161,22 +157,23 @@ def numpy_column(column: pa.Array | pa.ChunkedArray) -> np.ndarray:
     """
     chunks = column.chunks if isinstance(column, pa.ChunkedArray) else [column]
     kind = column.type
-    if pa.types.is_dictionary(kind) and (
-        pa.types.is_string(kind.value_type) or pa.types.is_large_string(kind.value_type)
-    ):
+    if pa.types.is_dictionary(kind) and _is_text(kind.value_type):
         kind = kind.value_type  # expanded below: one str a distinct value of a chunk
     if not all(c.null_count == 0 for c in chunks) or not (
         pa.types.is_integer(kind)
         or pa.types.is_floating(kind)
         or pa.types.is_boolean(kind)
-        or pa.types.is_string(kind)
-        or pa.types.is_large_string(kind)
+        or _is_text(kind)
     ):
         return column.to_numpy(zero_copy_only=False)  # type: ignore[no-any-return]
     parts = [_chunk_values(c) for c in chunks]
     if not parts:
         return column.to_numpy(zero_copy_only=False)  # type: ignore[no-any-return]
     return np.concatenate(parts) if len(parts) > 1 else parts[0].copy()
+
+
+def _is_text(kind: pa.DataType) -> bool:
+    return bool(pa.types.is_string(kind) or pa.types.is_large_string(kind))
 
 
 def _chunk_values(chunk: pa.Array) -> np.ndarray:
@@ -187,7 +184,7 @@ def _chunk_values(chunk: pa.Array) -> np.ndarray:
     if pa.types.is_boolean(chunk.type):
         bits = np.frombuffer(chunk.buffers()[1], dtype=np.uint8)
         return np.unpackbits(bits, count=off + n, bitorder="little")[off:].astype(bool)
-    if pa.types.is_string(chunk.type) or pa.types.is_large_string(chunk.type):
+    if _is_text(chunk.type):
         # (not dictionary_encode: it imports pyarrow.compute, ~0.09 s, and takes longer)
         return np.array(chunk.to_pylist(), dtype=object)
     dtype = np.dtype(chunk.type.to_pandas_dtype())

@@ -339,7 +339,7 @@ def evidence_from_table(table: pa.Table) -> Evidence:
     samples = {}
     for name in EVIDENCE_COLUMNS:
         v = numpy_column(table.column(name))
-        samples[name] = v.astype(object) if name in ("series", "phase") else v
+        samples[name] = np.asarray(v, dtype=object) if name in ("series", "phase") else v
     geo = st["geo_origin"]
     return Evidence(
         log_id=st["log_id"],
